@@ -5,9 +5,10 @@
 x ∈ R⁹ is the normalised (q, q̇, s). Centres are a seeded Latin hypercube on [−1.5, 1.5]⁹ (the
 range J. Liu, *Radial Basis Function Neural Network Control for Mechanical Systems*, 2013, uses per
 input). W is stored output-major, W[i, j] at j n + i, and the centres coordinate-major, c_i[k]
-at k n + i, so that every loop runs over the centres with unit stride and vectorises. Sums over
-the centres use four interleaved partial sums (a fixed order: results are deterministic and the
-same in a batch as in a single rollout).
+at k n + i, so that every loop runs over the centres with unit stride and vectorises. The
+network's loops are compiled with reassociation and fused multiply-add allowed (``_FAST``) so that
+LLVM vectorises their sums; the order it picks is fixed in the binary, so results are
+deterministic and the same in a batch as in a single rollout.
 
 φ uses :func:`exp_neg`, an exponential made of multiplications only (a polynomial and repeated
 squaring), because the compiler can vectorise it over the centres where it cannot vectorise calls
@@ -90,7 +91,15 @@ def exp_neg(y):
     return p
 
 
-@njit(cache=True, inline="always")
+#: the network's loops only may reassociate sums and contract a·b + c into one fused multiply-add:
+#: that is what lets LLVM vectorise the sums over the centres. They are separate compiled
+#: functions (not inlined into the law at numba's level), so these flags reach no other part of a
+#: law; the result is deterministic (the same binary sums in the same order every call, in a single
+#: rollout as in a batch) and agrees with the plain formulas to ~1e-15 relative.
+_FAST = {"contract", "reassoc"}
+
+
+@njit(cache=True, fastmath=_FAST)
 def features_k(state, n, inv2b2):
     """φ(x) into the state's φ block, for the state's x and centres (layout of :func:`nn_state`).
 
@@ -113,28 +122,25 @@ def features_k(state, n, inv2b2):
         state[ophi + i] = exp_neg(d2 * inv2b2)
 
 
-@njit(cache=True, inline="always")
-def _dot4(state, a, b, n):
-    """Σ_i state[a + i]·state[b + i] in four interleaved partial sums."""
-    s0 = s1 = s2 = s3 = 0.0
-    m = n - n % 4
-    for i in range(0, m, 4):
-        s0 += state[a + i] * state[b + i]
-        s1 += state[a + i + 1] * state[b + i + 1]
-        s2 += state[a + i + 2] * state[b + i + 2]
-        s3 += state[a + i + 3] * state[b + i + 3]
-    for i in range(m, n):
-        s0 += state[a + i] * state[b + i]
-    return (s0 + s1) + (s2 + s3)
+@njit(cache=True, fastmath=_FAST)
+def outputs_k(state, n):
+    """(τ_NN_1, τ_NN_2, τ_NN_3), τ_NN_j = Σ_i W[i, j] φ_i, in one pass over the centres."""
+    ophi = 3 * n + N_IN * n
+    t1 = t2 = t3 = 0.0
+    for i in range(n):
+        p = state[ophi + i]
+        t1 += state[i] * p
+        t2 += state[n + i] * p
+        t3 += state[2 * n + i] * p
+    return t1, t2, t3
 
 
-@njit(cache=True, inline="always")
 def output_k(state, n, j):
-    """τ_NN_j = Σ_i W[i, j] φ_i."""
-    return _dot4(state, j * n, 3 * n + N_IN * n, n)
+    """τ_NN_j = Σ_i W[i, j] φ_i (one output of :func:`outputs_k`)."""
+    return outputs_k(state, n)[j]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, fastmath=_FAST)
 def update_k(state, n, s1, s2, s3, dt, gains, ig, leak):
     """W ← (W + dt Γ_j φ s_j) / (1 + dt Γ_j leak) per output j (Γ = gains[ig : ig + 3]);
     returns ‖W‖_F.
@@ -143,6 +149,7 @@ def update_k(state, n, s1, s2, s3, dt, gains, ig, leak):
     discrete update stays stable whatever its size.
     """
     ophi = 3 * n + N_IN * n
+    w2 = 0.0
     for j in range(3):
         sj = s1 if j == 0 else (s2 if j == 1 else s3)
         dg = dt * gains[ig + j]
@@ -150,8 +157,10 @@ def update_k(state, n, s1, s2, s3, dt, gains, ig, leak):
         o = j * n
         gs = dg * sj
         for i in range(n):
-            state[o + i] = (state[o + i] + gs * state[ophi + i]) * inv
-    return math.sqrt(_dot4(state, 0, 0, 3 * n))
+            w = (state[o + i] + gs * state[ophi + i]) * inv
+            state[o + i] = w
+            w2 += w * w
+    return math.sqrt(w2)
 
 
 @njit(cache=True, inline="always")
@@ -173,4 +182,4 @@ def network_k(state, n, gains, iqc, ib, q, qd, s1, s2, s3):
     q_c … s_s are gains[iqc : iqc + 12], the width b is gains[ib]."""
     inputs_k(state, n, gains, iqc, q, qd, s1, s2, s3)
     features_k(state, n, 0.5 / (gains[ib] * gains[ib]))
-    return output_k(state, n, 0), output_k(state, n, 1), output_k(state, n, 2)
+    return outputs_k(state, n)
