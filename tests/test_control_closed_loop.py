@@ -106,14 +106,14 @@ def test_smc_lyapunov_decreases_in_continuous_time() -> None:
     Lyapunov argument of PAPER_NOTES §3 holds for the law as implemented."""
     ctrl = make("smc")
     gains, model = ctrl.gains.pack(), ARM.pack().copy()
-    state = ctrl.initial_state(P, 1e-3)
+    state = ctrl.initial_state(P, 1e-3).reshape(1, -1)  # one lane
     zero = np.zeros(3)
-    tau, diag = np.zeros(3), np.zeros(3)
+    tau, diag = np.zeros((3, 1)), np.zeros((3, 1))
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
-        q, qd = np.ascontiguousarray(x[:3]), np.ascontiguousarray(x[3:])
+        q, qd = x[:3].reshape(3, 1).copy(), x[3:].reshape(3, 1).copy()
         ctrl.law(t, 1e-3, q, qd, PAPER_TARGET.copy(), zero, zero, gains, model, state, tau, diag)
-        return np.concatenate([qd, ARM.forward_dynamics(q, qd, tau)])
+        return np.concatenate([x[3:], ARM.forward_dynamics(x[:3], x[3:], tau[:, 0])])
 
     t = np.linspace(0.0, 1.0, 2001)
     sol = solve_ivp(rhs, (0.0, 1.0), np.zeros(6), method="DOP853", rtol=1e-11, atol=1e-13,

@@ -25,6 +25,7 @@ import pytest
 from cyltrack.control import REGISTRY, make, names
 from cyltrack.control.base import Controller
 from cyltrack.control.fuzzy import infer
+from cyltrack.control.rbf import centres_view, weights_view
 from cyltrack.model import CylindricalArm
 from cyltrack.model.params import ArmParameters
 
@@ -115,12 +116,13 @@ class Step:
 
     def __call__(self, q: np.ndarray = Q, qd: np.ndarray = QD,
                  t: float = T0) -> tuple[np.ndarray, dict[str, float]]:
-        tau = np.zeros(3)
-        diag = np.zeros(len(self.ctrl.diag_names))
-        self.fn(t, self.dt, np.array(q, dtype=np.float64), np.array(qd, dtype=np.float64),
-                Q_D.copy(), QD_D.copy(), QDD_D.copy(), self.gains, self.model, self.state, tau,
-                diag)
-        return tau, dict(zip(self.ctrl.diag_names, diag.tolist(), strict=True))
+        # one lane: q, q̇, τ and diag are (·, 1), the state is its (1, n_s) view
+        tau = np.zeros((3, 1))
+        diag = np.zeros((len(self.ctrl.diag_names), 1))
+        self.fn(t, self.dt, np.array(q, dtype=np.float64).reshape(3, 1),
+                np.array(qd, dtype=np.float64).reshape(3, 1), Q_D.copy(), QD_D.copy(),
+                QDD_D.copy(), self.gains, self.model, self.state.reshape(1, -1), tau, diag)
+        return tau[:, 0], dict(zip(self.ctrl.diag_names, diag[:, 0].tolist(), strict=True))
 
 
 def close(a: Any, b: Any, rtol: float = 1e-12, atol: float = 1e-9) -> None:
@@ -193,7 +195,7 @@ def nn_setup(name: str, rng: np.random.Generator, **gains: Any) -> tuple[Step, n
     step = Step(ctrl, FRICTIONLESS if name.endswith("paper") else NOMINAL, dt=NN_DT)
     n = int(ctrl.gains.n_centres)  # type: ignore[attr-defined]
     W = 5.0 * rng.standard_normal((n, 3))
-    step.state[0:3 * n] = W.T.ravel()
+    weights_view(step.state, n)[...] = W.T
     return step, W
 
 
@@ -201,7 +203,7 @@ def features_by_hand(step: Step, s: np.ndarray) -> np.ndarray:
     """φ_j = exp(−‖x − c_j‖² / (2 b²)), x = ((q − q_c)/q_s, q̇/q̇_s, s/s_s)."""
     g = step.ctrl.gains
     n = int(g.n_centres)  # type: ignore[attr-defined]
-    c = step.state[3 * n:12 * n].reshape(9, n).T  # coordinate-major in the state
+    c = centres_view(step.state, n).T  # coordinate-major in the state
     x = np.concatenate([(Q - np.asarray(g.q_c)) / np.asarray(g.q_s),  # type: ignore[attr-defined]
                         QD / np.asarray(g.qd_s), s / np.asarray(g.s_s)])  # type: ignore
     return np.exp(-np.sum((x - c) ** 2, axis=1) / (2.0 * g.width**2))  # type: ignore
@@ -212,7 +214,7 @@ def test_rbf_centres_are_a_latin_hypercube_on_the_box(rng: np.random.Generator) 
     (the Latin-hypercube property the docstring states)."""
     step, _ = nn_setup("asmc-nn", rng, **NN_GAINS)
     n = 40
-    c = step.state[3 * n:12 * n].reshape(9, n).T  # coordinate-major in the state
+    c = centres_view(step.state, n).T  # coordinate-major in the state
     assert np.all(c >= -1.5) and np.all(c <= 1.5)
     strata = np.floor((c + 1.5) / 3.0 * n).astype(int)
     for k in range(9):
@@ -251,8 +253,7 @@ def test_asmc_nn_torque_and_weight_update_by_hand(robust: str,
         expected = grad * (w_max / np.linalg.norm(grad))
     else:
         expected = grad
-    n = W.shape[0]
-    close(step.state[0:3 * n].reshape(3, n).T, expected)
+    close(weights_view(step.state, W.shape[0]).T, expected)
     close(diag["W_norm"], np.linalg.norm(expected))
     if robust == "projection":
         close(diag["W_norm"], w_max)
@@ -265,7 +266,7 @@ def test_asmc_nn_projection_inactive_inside_the_ball(rng: np.random.Generator) -
     _, s = slotine_li_torque(NOMINAL.params, LAM)
     phi = features_by_hand(step, s)
     expected = W + NN_DT * np.outer(phi, np.array(NN_GAINS["gamma"]) * s)
-    close(step.state[0:3 * W.shape[0]].reshape(3, W.shape[0]).T, expected)
+    close(weights_view(step.state, W.shape[0]).T, expected)
 
 
 def test_asmc_nn_with_zero_weights_and_no_adaptation_is_smc() -> None:
@@ -285,7 +286,7 @@ def test_asmc_nn_paper_torque_and_update_by_hand(rng: np.random.Generator) -> No
     phi = features_by_hand(step, s)
     close(tau, printed_equivalent(FRICTIONLESS.params) - K * s / (EPS + np.abs(s)) + W.T @ phi)
     expected = W + NN_DT * np.outer(phi, np.array(gains["gamma"]) * s)
-    close(step.state[0:3 * W.shape[0]].reshape(3, W.shape[0]).T, expected)
+    close(weights_view(step.state, W.shape[0]).T, expected)
     close(diag["W_norm"], np.linalg.norm(expected))
 
 
@@ -448,9 +449,9 @@ def test_compiled_law_equals_py_func(name: str, rng: np.random.Generator) -> Non
     steps = [Step(ctrl, compiled=c) for c in (False, True)]
     if name.startswith("asmc-nn"):
         n = int(ctrl.gains.n_centres)  # type: ignore[attr-defined]
-        W = rng.standard_normal(3 * n)
+        W = rng.standard_normal((3, n))
         for st in steps:
-            st.state[0:3 * n] = W
+            weights_view(st.state, n)[...] = W
     deltas = [np.zeros(3), np.array([0.01, -0.02, 0.03]), np.array([-0.02, 0.01, 0.05])]
     for k, d in enumerate(deltas):
         (tau_p, diag_p), (tau_c, diag_c) = (st(Q + d, QD - 3 * d, T0 + k * DT) for st in steps)

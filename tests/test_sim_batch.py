@@ -169,7 +169,7 @@ def test_lane_rk4_equals_kernel_rk4_bit_for_bit(coulomb: bool, n: int) -> None:
 
 
 def test_lane_bank_rejects_wrong_shapes() -> None:
-    with pytest.raises(ValueError, match=r"X: expected shape \(8, 6\)"):
+    with pytest.raises(ValueError, match=rf"X: expected shape \({LANES}, 6\)"):
         bank(np.zeros((LANES, 14)), np.zeros((LANES, 5)), np.zeros((LANES, 3)))
 
 

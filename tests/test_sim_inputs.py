@@ -55,11 +55,12 @@ class ProbeGains(Gains):
 @compile_law
 def probe_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     s = math.sin(2.0 * math.pi * gains[6] * t)
-    for j in range(3):
-        tau_out[j] = gains[j] + gains[3 + j] * s
-        diag[j] = q[j]
-        diag[3 + j] = qd[j]
-    tau_out[1] += (model[P_M2] + model[P_M3] + model[P_MP]) * model[P_G]
+    for lane in range(q.shape[1]):
+        for j in range(3):
+            tau_out[j, lane] = gains[j] + gains[3 + j] * s
+            diag[j, lane] = q[j, lane]
+            diag[3 + j, lane] = qd[j, lane]
+        tau_out[1, lane] += (model[P_M2] + model[P_M3] + model[P_MP]) * model[P_G]
 
 
 class Probe(Controller):

@@ -65,14 +65,15 @@ CLOCK_CAPACITY = 1000
 
 @compile_law
 def clock_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    c = int(state[0])
-    if 1 + c < state.shape[0]:
-        state[1 + c] = t
-    state[0] = c + 1.0
-    tau_out[0] = 0.0
-    tau_out[1] = (model[P_M2] + model[P_M3] + model[P_MP]) * model[P_G]
-    tau_out[2] = gains[0] * math.sin(gains[1] * t) + gains[2]
-    diag[0] = c
+    for lane in range(q.shape[1]):
+        c = int(state[lane, 0])
+        if 1 + c < state.shape[1]:
+            state[lane, 1 + c] = t
+        state[lane, 0] = c + 1.0
+        tau_out[0, lane] = 0.0
+        tau_out[1, lane] = (model[P_M2] + model[P_M3] + model[P_MP]) * model[P_G]
+        tau_out[2, lane] = gains[0] * math.sin(gains[1] * t) + gains[2]
+        diag[0, lane] = c
 
 
 class Clock(Controller):
@@ -96,10 +97,11 @@ class AntiPDGains(Gains):
 
 @compile_law
 def anti_pd_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    tau_out[0] = 0.0
-    tau_out[1] = -gains[0] * (q_d[1] - q[1]) + (model[P_M2] + model[P_M3] + model[P_MP]) * model[
-        P_G]
-    tau_out[2] = 0.0
+    g2 = (model[P_M2] + model[P_M3] + model[P_MP]) * model[P_G]
+    for lane in range(q.shape[1]):
+        tau_out[0, lane] = 0.0
+        tau_out[1, lane] = -gains[0] * (q_d[1] - q[1, lane]) + g2
+        tau_out[2, lane] = 0.0
 
 
 class AntiPD(Controller):
@@ -118,12 +120,13 @@ class NaNAtGains(Gains):
 
 @compile_law
 def nan_at_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    for j in range(3):
-        tau_out[j] = 100.0 * (q_d[j] - q[j]) - 20.0 * qd[j]
-    tau_out[1] += (model[P_M2] + model[P_M3] + model[P_MP]) * model[P_G]
-    if t >= gains[0]:
-        tau_out[int(gains[1]) - 1] = math.nan
-    diag[0] = t
+    for lane in range(q.shape[1]):
+        for j in range(3):
+            tau_out[j, lane] = 100.0 * (q_d[j] - q[j, lane]) - 20.0 * qd[j, lane]
+        tau_out[1, lane] += (model[P_M2] + model[P_M3] + model[P_MP]) * model[P_G]
+        if t >= gains[0]:
+            tau_out[int(gains[1]) - 1, lane] = math.nan
+        diag[0, lane] = t
 
 
 class NaNAt(Controller):
@@ -140,8 +143,9 @@ class ConstantTorqueGains(Gains):
 
 @compile_law
 def constant_torque_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    for j in range(3):
-        tau_out[j] = gains[j]
+    for lane in range(q.shape[1]):
+        for j in range(3):
+            tau_out[j, lane] = gains[j]
 
 
 class ConstantTorque(Controller):

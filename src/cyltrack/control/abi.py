@@ -2,6 +2,14 @@
 
     law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag) -> None
 
+A law computes L closed loops at once, *lanes*: L rollouts that share the reference, the gains and
+the nominal model and differ in their measured state and their memory. A single rollout is one
+lane (L = 1); a batch calls the law once per control period for a whole group of lanes, so the
+call, the checks and the copies around it are paid once per group, and a loop over lanes with a
+branch-free body vectorises (lane l is column l of q, q̇, τ and diag, unit stride across lanes).
+Lanes never interact: lane l's outputs depend on column l, row l of ``state`` and the shared
+arguments alone, so a rollout gives the same numbers bit for bit in any lane of any group.
+
 ========  ==========  ============================================================================
 argument  shape       meaning
 ========  ==========  ============================================================================
@@ -28,19 +36,47 @@ from collections.abc import Callable
 from typing import Any
 
 from numba import njit, types
+from numba.extending import overload
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 _VEC = types.float64[::1]
+_LANES = types.float64[:, ::1]
 
 LAW_SIGNATURE = types.void(
     types.float64, types.float64,          # t, dt
-    _VEC, _VEC,                            # q, qd
+    _LANES, _LANES,                        # q, qd
     _VEC, _VEC, _VEC,                      # q_d, qd_d, qdd_d
-    _VEC, _VEC, _VEC,                      # gains, model, state
-    _VEC, _VEC,                            # tau_out, diag
+    _VEC, _VEC, _LANES,                    # gains, model, state
+    _LANES, _LANES,                        # tau_out, diag
 )
 LAW_TYPE = types.FunctionType(LAW_SIGNATURE)
 
 
 def compile_law(fn: Callable[..., None]) -> Any:
-    """Compile ``fn`` to the law signature (cached on disk). Use as a decorator."""
-    return njit(LAW_SIGNATURE, cache=True)(fn)
+    """Compile ``fn`` to the law signature (cached on disk). Use as a decorator.
+
+    Division follows IEEE 754 (numba's ``error_model="numpy"``): x/0 is ±inf or NaN rather than
+    a ZeroDivisionError, so a law's loop over lanes carries no exception branch per division (it
+    would keep the loop from vectorising), and a non-finite command is what the simulator flags
+    as divergence.
+    """
+    return njit(LAW_SIGNATURE, cache=True, error_model="numpy")(fn)
+
+
+def fixed_tuple(a: Any, n: int) -> tuple[float, ...]:
+    """The first ``n`` entries of the array ``a`` as a tuple (``n`` a constant).
+
+    A law reads its gains and the nominal model into tuples before its loop over lanes: values
+    in registers, where loads from arrays would be repeated per lane (LLVM cannot prove the
+    law's stores leave them unchanged) and keep the loop from vectorising. Works compiled and in
+    plain Python (``NUMBA_DISABLE_JIT=1``).
+    """
+    return tuple(float(x) for x in a[:n])
+
+
+@overload(fixed_tuple, prefer_literal=True)
+def _fixed_tuple_compiled(a: Any, n: Any) -> Any:
+    def impl(a: Any, n: Any) -> Any:
+        return to_fixed_tuple(a, n)  # type: ignore[call-arg]
+
+    return impl

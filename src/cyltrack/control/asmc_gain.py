@@ -68,18 +68,20 @@ class AdaptiveGainSMCGains(Gains):
 
 @compile_law
 def asmc_gain_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, q_d, qd_d, qdd_d, False)
-    for j in range(3):
-        sj = s1 if j == 0 else (s2 if j == 1 else s3)
-        mj = m1 if j == 0 else (m2 if j == 1 else m3)
-        K = state[j]
-        tau_out[j] = mj + gains[3 + j] * sj + K * switch(sj, gains[9], gains[6 + j])
-        diag[j] = sj
-        diag[3 + j] = K
-        k = K + dt * (gains[10 + j] * abs(sj) - gains[13] * K)
-        lo = gains[17 + j]
-        hi = gains[20 + j]
-        state[j] = lo if k < lo else (hi if k > hi else k)
+    for lane in range(q.shape[1]):
+        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, lane, q_d, qd_d,
+                                               qdd_d, False)
+        for j in range(3):
+            sj = s1 if j == 0 else (s2 if j == 1 else s3)
+            mj = m1 if j == 0 else (m2 if j == 1 else m3)
+            K = state[lane, j]
+            tau_out[j, lane] = mj + gains[3 + j] * sj + K * switch(sj, gains[9], gains[6 + j])
+            diag[j, lane] = sj
+            diag[3 + j, lane] = K
+            k = K + dt * (gains[10 + j] * abs(sj) - gains[13] * K)
+            lo = gains[17 + j]
+            hi = gains[20 + j]
+            state[lane, j] = lo if k < lo else (hi if k > hi else k)
 
 
 class AdaptiveGainSMC(Controller):

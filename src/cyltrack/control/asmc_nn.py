@@ -62,7 +62,7 @@ from typing import ClassVar
 
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.rbf import NN_DIAG, network_k, nn_state, update_k
+from cyltrack.control.rbf import NN_DIAG, network_k, nn_state, padded, update_k
 from cyltrack.control.sliding import SWITCHES, sliding_terms, switch
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
@@ -109,28 +109,33 @@ class ASMCNNGains(Gains):
 
 @compile_law
 def asmc_nn_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    n = int(gains[G_NC])
-    s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, G_LAM, q, qd, q_d, qd_d, qdd_d, False)
-    t1, t2, t3 = network_k(state, n, gains, G_QC, G_B, q, qd, s1, s2, s3)
+    n = padded(int(gains[G_NC]))  # the stored centre count
     sw = gains[G_SW]
-    tau_out[0] = m1 + gains[G_KD] * s1 + gains[G_K] * switch(s1, sw, gains[G_EPS]) + t1
-    tau_out[1] = m2 + gains[G_KD + 1] * s2 + gains[G_K + 1] * switch(s2, sw, gains[G_EPS + 1]) + t2
-    tau_out[2] = m3 + gains[G_KD + 2] * s3 + gains[G_K + 2] * switch(s3, sw, gains[G_EPS + 2]) + t3
-    diag[0], diag[1], diag[2] = s1, s2, s3
-    diag[3], diag[4], diag[5] = t1, t2, t3
     rob = int(gains[G_ROB])
-    leak = 0.0
-    if rob == 1:
-        leak = gains[G_SIGMA]
-    elif rob == 2:
-        leak = gains[G_KAPPA] * math.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
-    wn = update_k(state, n, s1, s2, s3, dt, gains, G_GAMMA, leak)
-    if rob == 3 and wn > gains[G_WMAX]:
-        scale = gains[G_WMAX] / wn
-        for i in range(3 * n):
-            state[i] *= scale
-        wn = gains[G_WMAX]
-    diag[6] = wn
+    for lane in range(q.shape[1]):
+        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, G_LAM, q, qd, lane, q_d, qd_d, qdd_d,
+                                               False)
+        st = state[lane]
+        t1, t2, t3 = network_k(st, n, gains, G_QC, G_B, q, qd, lane, s1, s2, s3)
+        tau_out[0, lane] = m1 + gains[G_KD] * s1 + gains[G_K] * switch(s1, sw, gains[G_EPS]) + t1
+        tau_out[1, lane] = (m2 + gains[G_KD + 1] * s2
+                            + gains[G_K + 1] * switch(s2, sw, gains[G_EPS + 1]) + t2)
+        tau_out[2, lane] = (m3 + gains[G_KD + 2] * s3
+                            + gains[G_K + 2] * switch(s3, sw, gains[G_EPS + 2]) + t3)
+        diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
+        diag[3, lane], diag[4, lane], diag[5, lane] = t1, t2, t3
+        leak = 0.0
+        if rob == 1:
+            leak = gains[G_SIGMA]
+        elif rob == 2:
+            leak = gains[G_KAPPA] * math.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+        wn = update_k(st, n, s1, s2, s3, dt, gains, G_GAMMA, leak)
+        if rob == 3 and wn > gains[G_WMAX]:
+            scale = gains[G_WMAX] / wn
+            for i in range(3 * n):
+                st[i] *= scale
+            wn = gains[G_WMAX]
+        diag[6, lane] = wn
 
 
 class ASMCNN(Controller):

@@ -23,7 +23,7 @@ from typing import ClassVar
 
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.model.dynamics import bias_k, mass_diag_s
+from cyltrack.model.dynamics import coriolis_times_s, friction_s, gravity2_s, mass_diag_s
 
 
 @dataclass(frozen=True)
@@ -35,11 +35,17 @@ class CTCGains(Gains):
 
 @compile_law
 def ctc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    m1, m2, m3 = mass_diag_s(model, q[2])
-    bias_k(model, q, qd, tau_out)
-    for j in range(3):
-        a = qdd_d[j] + gains[3 + j] * (qd_d[j] - qd[j]) + gains[j] * (q_d[j] - q[j])
-        tau_out[j] += (m1 if j == 0 else (m2 if j == 1 else m3)) * a
+    for lane in range(q.shape[1]):
+        x3, v1, v2, v3 = q[2, lane], qd[0, lane], qd[1, lane], qd[2, lane]
+        m1, m2, m3 = mass_diag_s(model, x3)
+        # the bias C(q, q̇) q̇ + G + F, as CylindricalArm.inverse_dynamics forms it
+        c1, c3 = coriolis_times_s(model, x3, v1, v3, v1, v3)
+        f1, f2, f3 = friction_s(model, v1, v2, v3)
+        b1, b2, b3 = c1 + f1, gravity2_s(model) + f2, c3 + f3
+        for j in range(3):
+            a = qdd_d[j] + gains[3 + j] * (qd_d[j] - qd[j, lane]) + gains[j] * (q_d[j] - q[j, lane])
+            bj = b1 if j == 0 else (b2 if j == 1 else b3)
+            tau_out[j, lane] = bj + (m1 if j == 0 else (m2 if j == 1 else m3)) * a
 
 
 class CTC(Controller):

@@ -58,22 +58,25 @@ class FSMCGains(Gains):
 
 @compile_law
 def fsmc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, q_d, qd_d, qdd_d, False)
-    rules = state[_SCRATCH:]
     a = dt / (gains[15] + dt)
-    for j in range(3):
-        sj = s1 if j == 0 else (s2 if j == 1 else s3)
-        mj = m1 if j == 0 else (m2 if j == 1 else m3)
-        if state[6] == 0.0:
-            state[3 + j] = 0.0
-        else:
-            state[3 + j] += a * ((sj - state[j]) / dt - state[3 + j])
-        state[j] = sj
-        u = fuzzy_switch(sj / gains[9 + j], state[3 + j] / gains[12 + j], rules)
-        tau_out[j] = mj + gains[3 + j] * sj + gains[6 + j] * u
-        diag[j] = sj
-        diag[3 + j] = u
-    state[6] = 1.0
+    for lane in range(q.shape[1]):
+        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, lane, q_d, qd_d,
+                                               qdd_d, False)
+        st = state[lane]
+        rules = st[_SCRATCH:]
+        for j in range(3):
+            sj = s1 if j == 0 else (s2 if j == 1 else s3)
+            mj = m1 if j == 0 else (m2 if j == 1 else m3)
+            if st[6] == 0.0:
+                st[3 + j] = 0.0
+            else:
+                st[3 + j] += a * ((sj - st[j]) / dt - st[3 + j])
+            st[j] = sj
+            u = fuzzy_switch(sj / gains[9 + j], st[3 + j] / gains[12 + j], rules)
+            tau_out[j, lane] = mj + gains[3 + j] * sj + gains[6 + j] * u
+            diag[j, lane] = sj
+            diag[3 + j, lane] = u
+        st[6] = 1.0
 
 
 class FSMC(Controller):

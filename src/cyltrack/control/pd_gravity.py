@@ -37,9 +37,11 @@ class PDGravityGains(Gains):
 @compile_law
 def pd_gravity_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     g2 = gravity2_s(model)
-    for j in range(3):
-        tau_out[j] = gains[j] * (q_d[j] - q[j]) + gains[3 + j] * (qd_d[j] - qd[j])
-    tau_out[1] += g2
+    for lane in range(q.shape[1]):
+        for j in range(3):
+            tau_out[j, lane] = (gains[j] * (q_d[j] - q[j, lane])
+                                + gains[3 + j] * (qd_d[j] - qd[j, lane]))
+        tau_out[1, lane] += g2
 
 
 class PDGravity(Controller):

@@ -68,24 +68,25 @@ class PIDGains(Gains):
 
 @compile_law
 def pid_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    integ, ef = state[0:3], state[3:6]
+    # state row: integral of e (0:3), filtered ė (3:6), started flag (6)
     a = dt / (gains[9] + dt)
     g2 = gravity2_s(model) * gains[13]
-    for j in range(3):
-        e = q_d[j] - q[j]
-        ed = qd_d[j] - qd[j]
-        if state[6] == 0.0:
-            ef[j] = ed
-        else:
-            ef[j] += a * (ed - ef[j])
-        u = gains[j] * e + gains[3 + j] * integ[j] + gains[6 + j] * ef[j]
-        if j == 1:
-            u += g2
-        lim = gains[10 + j]
-        if not ((u > lim and e > 0.0) or (u < -lim and e < 0.0)):
-            integ[j] += e * dt
-        tau_out[j] = u
-    state[6] = 1.0
+    for lane in range(q.shape[1]):
+        for j in range(3):
+            e = q_d[j] - q[j, lane]
+            ed = qd_d[j] - qd[j, lane]
+            if state[lane, 6] == 0.0:
+                state[lane, 3 + j] = ed
+            else:
+                state[lane, 3 + j] += a * (ed - state[lane, 3 + j])
+            u = gains[j] * e + gains[3 + j] * state[lane, j] + gains[6 + j] * state[lane, 3 + j]
+            if j == 1:
+                u += g2
+            lim = gains[10 + j]
+            if not ((u > lim and e > 0.0) or (u < -lim and e < 0.0)):
+                state[lane, j] += e * dt
+            tau_out[j, lane] = u
+        state[lane, 6] = 1.0
 
 
 class PID(Controller):

@@ -47,13 +47,48 @@ def _centres(n: int, seed: int) -> FloatArray:
     return c
 
 
+#: the network is stored with its centre count rounded up to a multiple of this: LLVM vectorises
+#: a loop over the centres 8 wide (AVX-512; 4 with AVX2) and does what is left one centre at a
+#: time, which cost as much as the vector part at n = 50
+PAD = 8
+
+#: where the padding centres sit, in every input: ‖x − c‖²/(2b²) is beyond exp_neg's cap for any
+#: input the normalisation yields, so their φ is exactly 0, their weights stay 0, and neither τ_NN
+#: nor ‖W‖ changes
+FAR = 1.0e6
+
+
+@njit(cache=True, inline="always")
+def padded(n):
+    """The stored centre count for n centres: n rounded up to a multiple of :data:`PAD`."""
+    return -(-n // PAD) * PAD
+
+
 def nn_state(n_centres: float, seed: float) -> FloatArray:
-    """A neural law's initial state, W = 0 and seeded centres; layout
-    [W (3×n, output-major) | centres (9×n, coordinate-major) | φ (n) | x (9)]."""
+    """A neural law's initial state, W = 0 and seeded centres; with m = padded(n), layout
+    [W (3×m, output-major) | centres (9×m, coordinate-major) | φ (m) | x (9)], the centres
+    n … m−1 at :data:`FAR`."""
     n = int(n_centres)
-    st = np.zeros(n * 3 + n * N_IN + n + N_IN)
-    st[3 * n:3 * n + N_IN * n] = _centres(n, int(seed)).T.ravel()
+    m = int(padded(n))
+    st = np.zeros(m * 3 + m * N_IN + m + N_IN)
+    c = np.full((N_IN, m), FAR)
+    c[:, :n] = _centres(n, int(seed)).T
+    st[3 * m:3 * m + N_IN * m] = c.ravel()
     return st
+
+
+def weights_view(state: FloatArray, n_centres: float) -> FloatArray:
+    """Wᵀ (3, n) as a view into a neural law's state (row j: the weights of output j)."""
+    n = int(n_centres)
+    m = int(padded(n))
+    return state[0:3 * m].reshape(3, m)[:, :n]
+
+
+def centres_view(state: FloatArray, n_centres: float) -> FloatArray:
+    """The centres (9, n), coordinate-major, as a view into a neural law's state."""
+    n = int(n_centres)
+    m = int(padded(n))
+    return state[3 * m:3 * m + N_IN * m].reshape(N_IN, m)[:, :n]
 
 
 # exp(−y) = (exp(−y/2^m))^(2^m): |y/2^m| ≤ 800/1024 < 0.79 after the cap, where the Taylor
@@ -101,7 +136,8 @@ _FAST = {"contract", "reassoc"}
 
 @njit(cache=True, fastmath=_FAST)
 def features_k(state, n, inv2b2):
-    """φ(x) into the state's φ block, for the state's x and centres (layout of :func:`nn_state`).
+    """φ(x) into the state's φ block, for the state's x and centres (layout of :func:`nn_state`,
+    ``n`` its stored, padded, centre count; so also below).
 
     Works on offsets into ``state`` rather than slices (array views inside the per-period law
     cost more than the arithmetic), with the nine inputs held in registers and one unit-stride
@@ -135,11 +171,6 @@ def outputs_k(state, n):
     return t1, t2, t3
 
 
-def output_k(state, n, j):
-    """τ_NN_j = Σ_i W[i, j] φ_i (one output of :func:`outputs_k`)."""
-    return outputs_k(state, n)[j]
-
-
 @njit(cache=True, fastmath=_FAST)
 def update_k(state, n, s1, s2, s3, dt, gains, ig, leak):
     """W ← (W + dt Γ_j φ s_j) / (1 + dt Γ_j leak) per output j (Γ = gains[ig : ig + 3]);
@@ -149,37 +180,44 @@ def update_k(state, n, s1, s2, s3, dt, gains, ig, leak):
     discrete update stays stable whatever its size.
     """
     ophi = 3 * n + N_IN * n
-    w2 = 0.0
-    for j in range(3):
-        sj = s1 if j == 0 else (s2 if j == 1 else s3)
-        dg = dt * gains[ig + j]
-        inv = 1.0 / (1.0 + dg * leak)  # one division per output, not one per weight
-        o = j * n
-        gs = dg * sj
-        for i in range(n):
-            w = (state[o + i] + gs * state[ophi + i]) * inv
-            state[o + i] = w
-            w2 += w * w
+    # one division per output, not one per weight
+    dg1, dg2, dg3 = dt * gains[ig], dt * gains[ig + 1], dt * gains[ig + 2]
+    i1, i2, i3 = 1.0 / (1.0 + dg1 * leak), 1.0 / (1.0 + dg2 * leak), 1.0 / (1.0 + dg3 * leak)
+    w2 = _update_row(state, 0, ophi, n, dg1 * s1, i1)
+    w2 += _update_row(state, n, ophi, n, dg2 * s2, i2)
+    w2 += _update_row(state, 2 * n, ophi, n, dg3 * s3, i3)
     return math.sqrt(w2)
 
 
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _update_row(state, o, ophi, n, gs, inv):
+    # W[:, j] ← (W[:, j] + gs φ) · inv for the column at state[o : o + n]; returns its Σ W²
+    w2 = 0.0
+    for i in range(n):
+        w = (state[o + i] + gs * state[ophi + i]) * inv
+        state[o + i] = w
+        w2 += w * w
+    return w2
+
+
 @njit(cache=True, inline="always")
-def inputs_k(state, n, gains, iqc, q, qd, s1, s2, s3):
-    """x = ((q − q_c)/q_s, q̇/q̇_s, s/s_s) into the state's x block; q_c, q_s, q̇_s, s_s are
-    gains[iqc : iqc + 12]."""
+def inputs_k(state, n, gains, iqc, q, qd, lane, s1, s2, s3):
+    """x = ((q − q_c)/q_s, q̇/q̇_s, s/s_s) of lane ``lane`` (column of q, q̇) into the state's
+    x block (``state`` is that lane's row); q_c, q_s, q̇_s, s_s are gains[iqc : iqc + 12]."""
     ox = 3 * n + N_IN * n + n
     for j in range(3):
-        state[ox + j] = (q[j] - gains[iqc + j]) / gains[iqc + 3 + j]
-        state[ox + 3 + j] = qd[j] / gains[iqc + 6 + j]
+        state[ox + j] = (q[j, lane] - gains[iqc + j]) / gains[iqc + 3 + j]
+        state[ox + 3 + j] = qd[j, lane] / gains[iqc + 6 + j]
     state[ox + 6] = s1 / gains[iqc + 9]
     state[ox + 7] = s2 / gains[iqc + 10]
     state[ox + 8] = s3 / gains[iqc + 11]
 
 
 @njit(cache=True, inline="always")
-def network_k(state, n, gains, iqc, ib, q, qd, s1, s2, s3):
-    """τ_NN = Wᵀφ(x) for x = normalised (q, q̇, s): inputs, features and outputs in one call.
-    q_c … s_s are gains[iqc : iqc + 12], the width b is gains[ib]."""
-    inputs_k(state, n, gains, iqc, q, qd, s1, s2, s3)
+def network_k(state, n, gains, iqc, ib, q, qd, lane, s1, s2, s3):
+    """τ_NN = Wᵀφ(x) for x = normalised (q, q̇, s) of lane ``lane``, whose state row is
+    ``state``: inputs, features and outputs in one call. q_c … s_s are gains[iqc : iqc + 12], the
+    width b is gains[ib]."""
+    inputs_k(state, n, gains, iqc, q, qd, lane, s1, s2, s3)
     features_k(state, n, 0.5 / (gains[ib] * gains[ib]))
     return outputs_k(state, n)

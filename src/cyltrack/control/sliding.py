@@ -25,7 +25,9 @@ import math
 
 from numba import njit
 
+from cyltrack.control.abi import fixed_tuple
 from cyltrack.model.dynamics import coriolis_times_s, friction_s, gravity2_s, mass_diag_s
+from cyltrack.model.params import P_COUL, P_SIZE, P_VISC
 
 SWITCHES = ("sign", "ratio", "sat", "tanh")
 
@@ -33,10 +35,10 @@ SWITCHES = ("sign", "ratio", "sat", "tanh")
 @njit(cache=True, inline="always")
 def switch(s: float, kind: float, eps: float) -> float:
     k = int(kind)
+    if k == 1:  # the default first
+        return s / (eps + abs(s))
     if k == 0:
         return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-    if k == 1:
-        return s / (eps + abs(s))
     if k == 2:
         x = s / eps
         return 1.0 if x > 1.0 else (-1.0 if x < -1.0 else x)
@@ -44,14 +46,38 @@ def switch(s: float, kind: float, eps: float) -> float:
 
 
 @njit(cache=True, inline="always")
-def sliding_terms(model, gains, il, q, qd, q_d, qd_d, qdd_d, printed):
-    """(s1, s2, s3, τ_m1, τ_m2, τ_m3) with λ = gains[il : il + 3].
+def shared_inputs(model, q_d, qd_d, qdd_d):
+    """The nominal model and the reference sample as tuples: values, not memory.
+
+    A law reads these before its loop over lanes and passes them in; read from their arrays
+    inside the loop, each load would be repeated per lane (LLVM cannot prove that the law's
+    stores to τ and diag leave them unchanged) and the loop would not vectorise.
+    """
+    return (fixed_tuple(model, P_SIZE), (q_d[0], q_d[1], q_d[2]),
+            (qd_d[0], qd_d[1], qd_d[2]), (qdd_d[0], qdd_d[1], qdd_d[2]))
+
+
+@njit(cache=True, inline="always")
+def has_coulomb(p):
+    """Whether the packed model ``p`` has a non-zero Coulomb friction level."""
+    return p[P_COUL] != 0.0 or p[P_COUL + 1] != 0.0 or p[P_COUL + 2] != 0.0
+
+
+@njit(cache=True, inline="always")
+def sliding_terms(model, gains, il, q, qd, lane, q_d, qd_d, qdd_d, printed, coulomb=True):
+    """(s1, s2, s3, τ_m1, τ_m2, τ_m3) of lane ``lane`` (column of q, q̇) with λ = gains[il : il + 3].
+
+    ``model``, ``gains`` and the reference may be arrays or tuples (:func:`shared_inputs`).
+    ``coulomb=False`` leaves out the Coulomb terms of F̂ (exact when the nominal model has none,
+    :func:`has_coulomb`): a lane loop without the ``tanh`` call vectorises.
 
     ``printed=False``: τ_m = M̂ q̈_r + Ĉ q̇_r + Ĝ + F̂ (corrected); ``printed=True``: eq. 5 as
     printed, M̂ q̈_d + Ĉ q̇_d + Ĝ (no friction term).
     """
-    e1, e2, e3 = q_d[0] - q[0], q_d[1] - q[1], q_d[2] - q[2]
-    d1, d2, d3 = qd_d[0] - qd[0], qd_d[1] - qd[1], qd_d[2] - qd[2]
+    x1, x2, x3 = q[0, lane], q[1, lane], q[2, lane]
+    v1, v2, v3 = qd[0, lane], qd[1, lane], qd[2, lane]
+    e1, e2, e3 = q_d[0] - x1, q_d[1] - x2, q_d[2] - x3
+    d1, d2, d3 = qd_d[0] - v1, qd_d[1] - v2, qd_d[2] - v3
     l1, l2, l3 = gains[il], gains[il + 1], gains[il + 2]
     s1, s2, s3 = d1 + l1 * e1, d2 + l2 * e2, d3 + l3 * e3
     if printed:
@@ -60,11 +86,13 @@ def sliding_terms(model, gains, il, q, qd, q_d, qd_d, qdd_d, printed):
     else:
         r1, r3 = qd_d[0] + l1 * e1, qd_d[2] + l3 * e3
         a1, a2, a3 = qdd_d[0] + l1 * d1, qdd_d[1] + l2 * d2, qdd_d[2] + l3 * d3
-    m1, m2, m3 = mass_diag_s(model, q[2])
-    c1, c3 = coriolis_times_s(model, q[2], qd[0], qd[2], r1, r3)
+    m1, m2, m3 = mass_diag_s(model, x3)
+    c1, c3 = coriolis_times_s(model, x3, v1, v3, r1, r3)
     if printed:  # eq. 5 has no friction term
         f1, f2, f3 = 0.0, 0.0, 0.0
-    else:
-        f1, f2, f3 = friction_s(model, qd[0], qd[1], qd[2])
+    elif coulomb:
+        f1, f2, f3 = friction_s(model, v1, v2, v3)
+    else:  # viscous only: exact when every f_c is zero, and free of calls
+        f1, f2, f3 = model[P_VISC] * v1, model[P_VISC + 1] * v2, model[P_VISC + 2] * v3
     return (s1, s2, s3, m1 * a1 + c1 + f1, m2 * a2 + gravity2_s(model) + f2,
             m3 * a3 + c3 + f3)

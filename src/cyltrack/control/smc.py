@@ -34,9 +34,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from cyltrack.control.abi import compile_law
+from numba import njit
+
+from cyltrack.control.abi import compile_law, fixed_tuple
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.sliding import SWITCHES, sliding_terms, switch
+from cyltrack.control.sliding import SWITCHES, has_coulomb, shared_inputs, sliding_terms, switch
+
+N_GAINS = 13  # lam, k, kd, eps (3 each), switch
 
 
 @dataclass(frozen=True)
@@ -51,13 +55,25 @@ class SMCGains(Gains):
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {"switch": SWITCHES}
 
 
+@njit(cache=True, inline="always")
+def _lanes(p, g, sw, coulomb, q, qd, rd, rv, ra, tau_out, diag):
+    for lane in range(q.shape[1]):
+        s1, s2, s3, m1, m2, m3 = sliding_terms(p, g, 0, q, qd, lane, rd, rv, ra, False, coulomb)
+        tau_out[0, lane] = m1 + g[6] * s1 + g[3] * switch(s1, sw, g[9])
+        tau_out[1, lane] = m2 + g[7] * s2 + g[4] * switch(s2, sw, g[10])
+        tau_out[2, lane] = m3 + g[8] * s3 + g[5] * switch(s3, sw, g[11])
+        diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
+
+
 @compile_law
 def smc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, q_d, qd_d, qdd_d, False)
-    tau_out[0] = m1 + gains[6] * s1 + gains[3] * switch(s1, gains[12], gains[9])
-    tau_out[1] = m2 + gains[7] * s2 + gains[4] * switch(s2, gains[12], gains[10])
-    tau_out[2] = m3 + gains[8] * s3 + gains[5] * switch(s3, gains[12], gains[11])
-    diag[0], diag[1], diag[2] = s1, s2, s3
+    p, rd, rv, ra = shared_inputs(model, q_d, qd_d, qdd_d)
+    g = fixed_tuple(gains, N_GAINS)
+    # the common case, ratio switch and no Coulomb friction, as a loop without calls (vectorised)
+    if int(g[12]) == 1 and not has_coulomb(p):
+        _lanes(p, g, 1.0, False, q, qd, rd, rv, ra, tau_out, diag)
+    else:
+        _lanes(p, g, g[12], True, q, qd, rd, rv, ra, tau_out, diag)
 
 
 class SMC(Controller):

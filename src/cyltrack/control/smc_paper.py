@@ -43,11 +43,13 @@ class SMCPaperGains(Gains):
 
 @compile_law
 def smc_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, q_d, qd_d, qdd_d, True)
-    tau_out[0] = m1 - gains[3] * switch(s1, gains[9], gains[6])
-    tau_out[1] = m2 - gains[4] * switch(s2, gains[9], gains[7])
-    tau_out[2] = m3 - gains[5] * switch(s3, gains[9], gains[8])
-    diag[0], diag[1], diag[2] = s1, s2, s3
+    for lane in range(q.shape[1]):
+        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, lane, q_d, qd_d,
+                                               qdd_d, True)
+        tau_out[0, lane] = m1 - gains[3] * switch(s1, gains[9], gains[6])
+        tau_out[1, lane] = m2 - gains[4] * switch(s2, gains[9], gains[7])
+        tau_out[2, lane] = m3 - gains[5] * switch(s3, gains[9], gains[8])
+        diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
 
 
 class SMCPaper(Controller):

@@ -50,15 +50,18 @@ class STSMCGains(Gains):
 
 @compile_law
 def stsmc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, q_d, qd_d, qdd_d, False)
-    for j in range(3):
-        sj = s1 if j == 0 else (s2 if j == 1 else s3)
-        mj = m1 if j == 0 else (m2 if j == 1 else m3)
-        sg = 1.0 if sj > 0.0 else (-1.0 if sj < 0.0 else 0.0)
-        tau_out[j] = mj + gains[3 + j] * sj + gains[6 + j] * math.sqrt(abs(sj)) * sg + state[j]
-        diag[j] = sj
-        diag[3 + j] = state[j]
-        state[j] += dt * gains[9 + j] * sg
+    for lane in range(q.shape[1]):
+        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, lane, q_d, qd_d,
+                                               qdd_d, False)
+        for j in range(3):
+            sj = s1 if j == 0 else (s2 if j == 1 else s3)
+            mj = m1 if j == 0 else (m2 if j == 1 else m3)
+            sg = 1.0 if sj > 0.0 else (-1.0 if sj < 0.0 else 0.0)
+            v = state[lane, j]
+            tau_out[j, lane] = mj + gains[3 + j] * sj + gains[6 + j] * math.sqrt(abs(sj)) * sg + v
+            diag[j, lane] = sj
+            diag[3 + j, lane] = v
+            state[lane, j] = v + dt * gains[9 + j] * sg
 
 
 class STSMC(Controller):

@@ -10,8 +10,9 @@ One control period k (t_k = k·dt):
 4. the plant M q̈ + C q̇ + G + F = τ + d[k] is integrated with ``substeps`` classical RK4 steps
    (d is the disturbance sampled at t_k, held like τ).
 
-The law is called once per period, at t_0 … t_{n−1}; the last sample (t_n) repeats the last
-command. ``status`` = [rows recorded, diverged (0/1), joint (1-3, 0 = none), reason code].
+The law is called once per period, at t_0 … t_{n−1}, on one lane (its arrays are (3, 1),
+``state`` is (1, n_s)); the last sample (t_n) repeats the last command. ``status`` = [rows
+recorded, diverged (0/1), joint (1-3, 0 = none), reason code].
 """
 
 from __future__ import annotations
@@ -69,16 +70,17 @@ def rollout_core(law, p_plant, p_model, gains, state, dt, substeps, Qd, Qdd, Qdd
     nd = out_diag.shape[1]
     q = q0.copy()
     qd = qd0.copy()
-    qm = np.empty(3)
-    qdm = np.empty(3)
+    # the law's lane arrays, one lane: column 0
+    qm = np.empty((3, 1))
+    qdm = np.empty((3, 1))
     # the reference rows are copied into these: a view Qd[k] per period costs reference-count
     # updates that are dearer than three copies
     rd = np.empty(3)
     rdd = np.empty(3)
     rddd = np.empty(3)
-    cmd = np.empty(3)
+    cmd = np.empty((3, 1))
     u = np.empty(3)
-    diag = np.zeros(nd)
+    diag = np.zeros((nd, 1))
     buf = np.zeros((delay + 1, 3))
     noisy = Nq.shape[0] > 0
     h = dt / substeps
@@ -114,27 +116,27 @@ def rollout_core(law, p_plant, p_model, gains, state, dt, substeps, Qd, Qdd, Qdd
             break
         if noisy:
             for j in range(3):
-                qm[j] = q[j] + Nq[k, j]
-                qdm[j] = qd[j] + Nqd[k, j]
+                qm[j, 0] = q[j] + Nq[k, j]
+                qdm[j, 0] = qd[j] + Nqd[k, j]
         else:
             for j in range(3):
-                qm[j] = q[j]
-                qdm[j] = qd[j]
+                qm[j, 0] = q[j]
+                qdm[j, 0] = qd[j]
         for j in range(3):
             rd[j] = Qd[k, j]
             rdd[j] = Qdd[k, j]
             rddd[j] = Qddd[k, j]
         law(k * dt, dt, qm, qdm, rd, rdd, rddd, gains, p_model, state, cmd, diag)
         for j in range(3):
-            if not math.isfinite(cmd[j]):
+            if not math.isfinite(cmd[j, 0]):
                 status[0], status[1], status[2], status[3] = k, 1, j + 1, 4
                 return
-            if abs(cmd[j]) > bounds[6 + j]:
+            if abs(cmd[j, 0]) > bounds[6 + j]:
                 status[0], status[1], status[2], status[3] = k, 1, j + 1, 5
                 return
         slot = k % (delay + 1)
         for j in range(3):
-            buf[slot, j] = cmd[j]
+            buf[slot, j] = cmd[j, 0]
         old = (k + 1) % (delay + 1)
         for j in range(3):
             a = buf[old, j]
@@ -143,11 +145,11 @@ def rollout_core(law, p_plant, p_model, gains, state, dt, substeps, Qd, Qdd, Qdd
                 a = lim
             elif a < -lim:
                 a = -lim
-            out_cmd[k, j] = cmd[j]
+            out_cmd[k, j] = cmd[j, 0]
             out_tau[k, j] = a
             u[j] = a + D[k, j]
         for i in range(nd):
-            out_diag[k, i] = diag[i]
+            out_diag[k, i] = diag[i, 0]
         _rk4(p_plant, q, qd, u, h, substeps)
 
 
@@ -156,7 +158,7 @@ _M = types.float64[:, ::1]
 _M3 = types.float64[:, :, ::1]
 
 ROLLOUT_SIGNATURE = types.void(
-    LAW_TYPE, _V, _V, _V, _V, types.float64, types.int64, _M, _M, _M, _M, _M, _M, _V,
+    LAW_TYPE, _V, _V, _V, _M, types.float64, types.int64, _M, _M, _M, _M, _M, _M, _V,
     types.int64, _V, _V, _V, _M, _M, _M, _M, _M, types.int64[::1])
 
 

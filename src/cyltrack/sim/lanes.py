@@ -2,8 +2,9 @@
 
 A batch spends most of a rollout in the RK4 integration of the plant, a serial chain of divisions
 (``accel_s`` four times per step). Here ``LANES`` rollouts share one pass through the control
-periods: per period the law runs once per lane (the scalar law ABI, unchanged), then the
-``LANES`` plants are integrated by one loop over lanes whose body is one RK4 step of one lane,
+periods: per period the law runs once for all lanes (the lane ABI of
+:mod:`cyltrack.control.abi`), the checks, delay line and saturation are passes over lanes, then
+the ``LANES`` plants are integrated by one loop over lanes whose body is one RK4 step of one lane,
 which LLVM vectorises across lanes (struct of arrays: each state component is a row of length
 ``LANES``).
 
@@ -15,10 +16,13 @@ loop becomes 8-wide ``vdivpd``/``vmulpd`` on zmm registers and holds no FMA). Th
 compiled with numba's ``error_model="numpy"``: the default model puts a ZeroDivisionError branch on
 every division, which keeps LLVM from vectorising; the divisors here (m11 ≥ J0 > 0, m_z, m33 > 0,
 and the constant 6) are never zero, so no result changes. The loop semantics are those of
-``rollout_core``: same divergence checks in the same order, the same delay ring buffer, saturation,
-measurement noise, disturbance and zero-order-hold rule for the last sample. A lane that diverges
-is flagged with its own period, joint and reason, and idles (its plant is parked at rest with zero
-input so its arithmetic stays finite; its sums are discarded) while the other lanes continue. A
+``rollout_core``: same divergence checks in the same order (a branch-free pass over lanes finds
+the suspects, then each suspect's joint and reason are found as rollout_core finds them), the
+same delay line, saturation, measurement noise, disturbance and zero-order-hold rule for the last
+sample. A lane that diverges
+is flagged with its own period, joint and reason, and idles (its plant is parked at rest and gets
+zero input so its arithmetic stays finite; the law still computes it and its sums are discarded)
+while the other lanes continue. A
 group of fewer than ``LANES`` rollouts (the ragged end of a batch) pads the spare lanes with idle
 copies of its first plant.
 
@@ -54,12 +58,8 @@ from cyltrack.model.params import (
 )
 
 #: rollouts advanced together; 8 float64 fill one AVX-512 register (two AVX2 registers)
-LANES = 8
+LANES = 32
 
-
-#: a law state of at most this many numbers is copied in and out of a scratch array per call,
-#: a larger one is passed as a view of the lane's row
-SMALL_STATE = 32
 
 #: rows of a lane bank ``S`` (NROWS, LANES), flattened row-major: plant parameters (the ``P_*``
 #: layout), then the state θ1, q2, q3, θ̇1, q̇2, q̇3, then the held input u1, u2, u3 (applied
@@ -264,6 +264,71 @@ def _stop(status, i, k, j, reason, S, lane):
         S[_at(ROW_U + c, lane)] = 0.0
 
 
+@njit(cache=True, inline="always")
+def _finite_within(x, bound):
+    # |x| ≤ bound and x finite, without a branch (x − x is 0 exactly when x is finite)
+    return (abs(x) <= bound) & (x - x == 0.0)
+
+
+@njit(cache=True, inline="always")
+def _count(flag):
+    n = 0
+    for lane in range(LANES):
+        n += flag[lane]
+    return n
+
+
+@njit(cache=True, error_model="numpy")
+def _state_suspect(S, alive, bounds, flag):
+    """flag[lane] ← 1 where an alive lane's state breaks a check of ``rollout_core`` (any order);
+    returns how many. A branch-free pass over lanes: the exact joint and reason of a flagged lane
+    are found afterwards by :func:`_check_state`, in rollout_core's order."""
+    for lane in range(LANES):
+        ok = True
+        for j in range(3):
+            ok = ok & _finite_within(S[_at(ROW_X + j, lane)], bounds[j])
+            ok = ok & _finite_within(S[_at(ROW_X + 3 + j, lane)], bounds[3 + j])
+        flag[lane] = alive[lane] & (not ok)
+    return _count(flag)
+
+
+@njit(cache=True)
+def _check_state(S, lane, bounds):
+    """(joint, reason) of the first state check of ``rollout_core`` that lane breaks, or (−1, 0)."""
+    for j in range(3):
+        qj = S[_at(ROW_X + j, lane)]
+        vj = S[_at(ROW_X + 3 + j, lane)]
+        if not (math.isfinite(qj) and math.isfinite(vj)):
+            return j, 1
+        if abs(qj) > bounds[j]:
+            return j, 2
+        if abs(vj) > bounds[3 + j]:
+            return j, 3
+    return -1, 0
+
+
+@njit(cache=True, error_model="numpy")
+def _command_suspect(cmd, alive, bounds, flag):
+    """As :func:`_state_suspect` for the commands cmd (3, LANES)."""
+    for lane in range(LANES):
+        ok = True
+        for j in range(3):
+            ok = ok & _finite_within(cmd[j, lane], bounds[6 + j])
+        flag[lane] = alive[lane] & (not ok)
+    return _count(flag)
+
+
+@njit(cache=True)
+def _check_command(cmd, lane, bounds):
+    """(joint, reason) of the first command check of ``rollout_core`` that lane breaks."""
+    for j in range(3):
+        if not math.isfinite(cmd[j, lane]):
+            return j, 4
+        if abs(cmd[j, lane]) > bounds[6 + j]:
+            return j, 5
+    return -1, 0
+
+
 @njit(cache=True)
 def rollout_lanes(law, P, first, count, p_model, gains, state0, dt, substeps, Qd, Qdd,
                   Qddd, D, Nq, Nqd, tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics,
@@ -271,36 +336,38 @@ def rollout_lanes(law, P, first, count, p_model, gains, state0, dt, substeps, Qd
     """Rollouts ``first … first+count−1`` (1 ≤ count ≤ LANES) of a batch in lockstep.
 
     Arguments as :func:`cyltrack.sim.kernel.rollout_core`, except: ``P`` (N, P_SIZE) the packed
-    plants of the whole batch; ``D`` (N or 1, n+1, 3) one disturbance per rollout or one shared;
-    ``Nq``, ``Nqd`` (N or 0, n+1, 3) per-rollout measurement noise (0 rows: none); ``nd`` the
-    law's diagnostics width. Nothing is recorded: ``out_metrics`` (N, 9, 3) receives in row
-    first+l the batch metrics of lane l over samples w0 … n, accumulated as the run goes
-    (:func:`accumulate_metrics`; NaN if the lane diverged or fewer than 2 samples are left), and
-    ``status`` (N, 4) in row first+l what ``rollout_core`` writes into its ``status``.
+    plants of the whole batch; ``state0`` (n_s,) one lane's initial law state; ``D`` (N or 1,
+    n+1, 3) one disturbance per rollout or one shared; ``Nq``, ``Nqd`` (N or 0, n+1, 3)
+    per-rollout measurement noise (0 rows: none); ``nd`` the law's diagnostics width. The law is
+    called once per period for all ``LANES`` lanes (the lane ABI of :mod:`cyltrack.control.abi`);
+    the checks, the delay line, saturation and disturbance are passes over lanes. Nothing is
+    recorded: ``out_metrics`` (N, 9, 3) receives in row first+l the batch metrics of lane l over
+    samples w0 … n, accumulated as the run goes (:func:`accumulate_metrics`; NaN if the lane
+    diverged or fewer than 2 samples are left), and ``status`` (N, 4) in row first+l what
+    ``rollout_core`` writes into its ``status``.
     """
     n = Qd.shape[0] - 1
     shared_d = D.shape[0] == 1
     noisy = Nq.shape[0] > 0
     S = np.zeros(NROWS * LANES)
     alive = np.zeros(LANES, dtype=np.bool_)
+    flag = np.zeros(LANES, dtype=np.bool_)
     ns = state0.shape[0]
-    small_state = ns <= SMALL_STATE
     state = np.empty((LANES, ns))
-    diag = np.zeros((LANES, nd))
-    st = np.empty(ns)
-    dg = np.empty(nd)
-    buf = np.zeros((LANES, delay + 1, 3))
-    qm = np.empty(3)
-    qdm = np.empty(3)
+    diag = np.zeros((nd, LANES))
+    buf = np.zeros((delay + 1, 3, LANES))
+    qm = np.empty((3, LANES))
+    qdm = np.empty((3, LANES))
+    cmd = np.empty((3, LANES))
     rd = np.empty(3)
     rdd = np.empty(3)
     rddd = np.empty(3)
-    cmd = np.empty(3)
+    src = np.empty(LANES, dtype=np.int64)  # the batch row of each lane's disturbance and noise
     for lane in range(LANES):
-        # spare lanes (lane ≥ count) idle on a copy of the group's first plant
-        src = first + lane if lane < count else first
+        # spare lanes (lane ≥ count) idle on a copy of the group's first rollout
+        src[lane] = first + lane if lane < count else first
         for c in range(P_SIZE):
-            S[_at(ROW_P + c, lane)] = P[src, c]
+            S[_at(ROW_P + c, lane)] = P[src[lane], c]
         for j in range(3):
             S[_at(ROW_X + j, lane)] = q0[j]
             S[_at(ROW_X + 3 + j, lane)] = qd0[j]
@@ -315,95 +382,61 @@ def rollout_lanes(law, P, first, count, p_model, gains, state0, dt, substeps, Qd
     h = dt / substeps
     nalive = count
     for k in range(n + 1):
-        # 1. record the true state; stop a lane whose state is non-finite or beyond its bound
-        for lane in range(LANES):
-            if not alive[lane]:
-                continue
-            i = first + lane
-            for j in range(3):
-                qj = S[_at(ROW_X + j, lane)]
-                vj = S[_at(ROW_X + 3 + j, lane)]
-                if not (math.isfinite(qj) and math.isfinite(vj)):
-                    _stop(status, i, k, j, 1, S, lane)
+        # 1. stop a lane whose true state is non-finite or beyond its bound
+        if _state_suspect(S, alive, bounds, flag) > 0:
+            for lane in range(LANES):
+                if flag[lane]:
+                    j, reason = _check_state(S, lane, bounds)
+                    _stop(status, first + lane, k, j, reason, S, lane)
                     alive[lane] = False
-                    break
-                if abs(qj) > bounds[j]:
-                    _stop(status, i, k, j, 2, S, lane)
-                    alive[lane] = False
-                    break
-                if abs(vj) > bounds[3 + j]:
-                    _stop(status, i, k, j, 3, S, lane)
-                    alive[lane] = False
-                    break
-            if not alive[lane]:
-                nalive -= 1
+                    nalive -= 1
         if nalive == 0:
             break
         if k == n:  # the last sample repeats the last applied torque (ROW_T holds it, or 0)
             if k >= w0:
                 accumulate_metrics(S, Qd, k, w0, dt)
             break
-        # 2.-3. the law per lane on the measured state; delay, saturation, disturbance
-        t = k * dt
+        # 2. the law, once for every lane, on the measured states
+        for j in range(3):
+            for lane in range(LANES):
+                qm[j, lane] = S[_at(ROW_X + j, lane)]
+                qdm[j, lane] = S[_at(ROW_X + 3 + j, lane)]
+        if noisy:
+            for j in range(3):
+                for lane in range(LANES):
+                    qm[j, lane] = qm[j, lane] + Nq[src[lane], k, j]
+                    qdm[j, lane] = qdm[j, lane] + Nqd[src[lane], k, j]
+        for j in range(3):
+            rd[j] = Qd[k, j]
+            rdd[j] = Qdd[k, j]
+            rddd[j] = Qddd[k, j]
+        law(k * dt, dt, qm, qdm, rd, rdd, rddd, gains, p_model, state, cmd, diag)
+        if _command_suspect(cmd, alive, bounds, flag) > 0:
+            for lane in range(LANES):
+                if flag[lane]:
+                    j, reason = _check_command(cmd, lane, bounds)
+                    _stop(status, first + lane, k, j, reason, S, lane)
+                    alive[lane] = False
+                    nalive -= 1
+        # 3. delay line, saturation, disturbance; a stopped lane gets zero input
         slot = k % (delay + 1)
         old = (k + 1) % (delay + 1)
-        for lane in range(LANES):
-            if not alive[lane]:
-                continue
-            i = first + lane
-            for j in range(3):
-                qm[j] = S[_at(ROW_X + j, lane)]
-                qdm[j] = S[_at(ROW_X + 3 + j, lane)]
-            if noisy:
-                for j in range(3):
-                    qm[j] = qm[j] + Nq[i, k, j]
-                    qdm[j] = qdm[j] + Nqd[i, k, j]
-            # refilled per lane: each law call gets fresh inputs, as in a single rollout
-            for j in range(3):
-                rd[j] = Qd[k, j]
-                rdd[j] = Qdd[k, j]
-                rddd[j] = Qddd[k, j]
-            # the lane's diagnostics (and a small state) go through scratch arrays: a view per
-            # call costs two atomic reference-count updates, dearer than copying a few numbers
-            for c in range(nd):
-                dg[c] = diag[lane, c]
-            if small_state:
-                for c in range(ns):
-                    st[c] = state[lane, c]
-                law(t, dt, qm, qdm, rd, rdd, rddd, gains, p_model, st, cmd, dg)
-                for c in range(ns):
-                    state[lane, c] = st[c]
-            else:
-                law(t, dt, qm, qdm, rd, rdd, rddd, gains, p_model, state[lane], cmd, dg)
-            for c in range(nd):
-                diag[lane, c] = dg[c]
-            for j in range(3):
-                if not math.isfinite(cmd[j]):
-                    _stop(status, i, k, j, 4, S, lane)
-                    alive[lane] = False
-                    break
-                if abs(cmd[j]) > bounds[6 + j]:
-                    _stop(status, i, k, j, 5, S, lane)
-                    alive[lane] = False
-                    break
-            if not alive[lane]:
-                nalive -= 1
-                continue
-            di = 0 if shared_d else i
-            for j in range(3):
-                buf[lane, slot, j] = cmd[j]
-            for j in range(3):
-                a = buf[lane, old, j]
-                lim = tau_limit[j]
+        for j in range(3):
+            lim = tau_limit[j]
+            for lane in range(LANES):
+                buf[slot, j, lane] = cmd[j, lane]
+            for lane in range(LANES):
+                a = buf[old, j, lane]
                 if a > lim:
                     a = lim
                 elif a < -lim:
                     a = -lim
+                d = D[0, k, j] if shared_d else D[src[lane], k, j]
                 S[_at(ROW_T + j, lane)] = a
-                S[_at(ROW_U + j, lane)] = a + D[di, k, j]
+                S[_at(ROW_U + j, lane)] = a + d if alive[lane] else 0.0
         if k >= w0:
             accumulate_metrics(S, Qd, k, w0, dt)
-        # 4. every lane's plant over the period (parked lanes too: finite, and never read)
+        # 4. every lane's plant over the period (stopped lanes too: finite, and never read)
         rk4_lanes(S, h, substeps, coulomb)
     m = n + 1 - w0
     for lane in range(count):

@@ -196,8 +196,9 @@ def run_prepared(plant: CylindricalArm, controller: Controller, nominal: Cylindr
     nd = len(controller.diag_names)
     diag = np.empty((n1, nd))
     status = np.zeros(4, dtype=np.int64)
+    # one lane: the law's state is (1, n_s)
     state = np.ascontiguousarray(controller.initial_state(nominal.params, prep.dt),
-                                 dtype=np.float64)
+                                 dtype=np.float64).reshape(1, -1)
     rollout_k(controller.law, plant.pack().copy(), nominal.pack().copy(),  # type: ignore[call-arg]
               controller.gains.pack(), state,
               prep.dt, prep.substeps, prep.Qd, prep.Qdd, prep.Qddd, prep.D, prep.Nq, prep.Nqd,

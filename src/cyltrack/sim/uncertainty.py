@@ -22,10 +22,11 @@ from cyltrack.validation import FloatArray
 @njit(cache=True)
 def lumped_uncertainty_k(p_plant, p_model, gains, printed, q, qd, Qd, Qdd, Qddd, D, out):
     """out (N, 3) ← Δ at every recorded sample; λ is gains[0:3]."""
+    qT, qdT = q.T, qd.T  # (3, N): sample k is lane k of sliding_terms
     for k in range(q.shape[0]):
-        _, _, _, a1, a2, a3 = sliding_terms(p_plant, gains, 0, q[k], qd[k], Qd[k], Qdd[k],
+        _, _, _, a1, a2, a3 = sliding_terms(p_plant, gains, 0, qT, qdT, k, Qd[k], Qdd[k],
                                             Qddd[k], printed)
-        _, _, _, b1, b2, b3 = sliding_terms(p_model, gains, 0, q[k], qd[k], Qd[k], Qdd[k],
+        _, _, _, b1, b2, b3 = sliding_terms(p_model, gains, 0, qT, qdT, k, Qd[k], Qdd[k],
                                             Qddd[k], printed)
         out[k, 0] = a1 - b1 - D[k, 0]
         out[k, 1] = a2 - b2 - D[k, 1]
