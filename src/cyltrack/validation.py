@@ -52,7 +52,13 @@ def nonnegative(name: str, value: float) -> float:
 def triple(name: str, value: Sequence[float] | ArrayLike, *, lower: float | None = None,
            strict: bool = False) -> tuple[float, float, float]:
     """A per-joint triple of finite numbers, optionally bounded below (``> lower`` if strict)."""
-    arr = vector(name, value, 3)
+    if (isinstance(value, tuple) and len(value) == 3
+            and all(type(x) is float and math.isfinite(x) for x in value)):
+        # the common case (a frozen dataclass revalidated by ``replace``) without numpy: a Monte
+        # Carlo sweep builds one parameter set per rollout
+        arr: Sequence[float] = value
+    else:
+        arr = vector(name, value, 3)
     if lower is not None:
         for i, x in enumerate(arr):
             if (strict and x <= lower) or (not strict and x < lower):

@@ -98,13 +98,13 @@ _V = types.float64[::1]
 _M = types.float64[:, ::1]
 _M3 = types.float64[:, :, ::1]
 BATCH_SIGNATURE = types.void(
-    LAW_TYPE, _M, _V, _V, _V, types.float64, types.int64, _M, _M, _M, _M3, _M3, _M3, _V,
+    LAW_TYPE, _M, _V, _V, _V, types.float64, types.int64, _M, _M, _M, _M3, _M, _M3, _M3, _V,
     types.int64, _V, _V, _V, types.int64, types.int64, types.int64, _M3, types.int64[:, ::1])
 
 
 # an explicit signature with the law as a first-class function: compiled once for every law
 @njit(BATCH_SIGNATURE, cache=True, parallel=True)
-def batch_k(law, P, p_model, gains, state0, dt, substeps, Qd, Qdd, Qddd, D, Nq, Nqd,
+def batch_k(law, P, p_model, gains, state0, dt, substeps, Qd, Qdd, Qddd, D, Dscale, Nq, Nqd,
             tau_limit, delay, q0, qd0, bounds, nd, w0, nblocks, out_metrics, out_status):
     N = P.shape[0]
     groups = (N + LANES - 1) // LANES
@@ -113,8 +113,8 @@ def batch_k(law, P, p_model, gains, state0, dt, substeps, Qd, Qdd, Qddd, D, Nq, 
         for g in range(b * groups // nblocks, (b + 1) * groups // nblocks):
             first = g * LANES
             rollout_lanes(law, P, first, min(LANES, N - first), p_model, gains, state0, dt,
-                          substeps, Qd, Qdd, Qddd, D, Nq, Nqd, tau_limit, delay, q0, qd0, bounds,
-                          nd, w0, out_metrics, out_status)
+                          substeps, Qd, Qdd, Qddd, D, Dscale, Nq, Nqd, tau_limit, delay, q0, qd0,
+                          bounds, nd, w0, out_metrics, out_status)
 
 
 def result_metrics(res: Result, window_start: float = 0.0) -> FloatArray:
@@ -177,24 +177,22 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         b = min(N, a + chunk)
         c = b - a
         P = np.ascontiguousarray(np.stack([p.pack() for p in plants[a:b]]))
-        shared = not random_dist and disturbance_scale is None
-        # every rollout sees the same disturbance: pass it once, not c copies of (n1, 3)
+        # a deterministic disturbance is passed once, not c copies of (n1, 3): the kernel
+        # applies each rollout's scale as it adds it (the same product as base · scale here)
+        shared = not random_dist
         D = np.ascontiguousarray(prep.D[None]) if shared else np.empty((c, n1, 3))
         Nq = np.zeros((c if noise is not None else 0, n1, 3))
         Nqd = np.zeros_like(Nq)
         for i in range(0 if shared and noise is None else c):
-            if random_dist or noise is not None:
-                ss = np.random.SeedSequence(seeds_l[a + i])
-                rng_d, rng_n = (np.random.default_rng(s) for s in ss.spawn(2))
-                base = sample_disturbances(dist, prep.t, rng_d) if random_dist else prep.D
-                if noise is not None:
-                    Nq[i], Nqd[i] = noise.sample(n1, rng_n)
-            else:
-                base = prep.D
-            if not shared:
-                D[i] = base * scale[a + i]
+            ss = np.random.SeedSequence(seeds_l[a + i])
+            rng_d, rng_n = (np.random.default_rng(s) for s in ss.spawn(2))
+            if random_dist:
+                D[i] = sample_disturbances(dist, prep.t, rng_d)
+            if noise is not None:
+                Nq[i], Nqd[i] = noise.sample(n1, rng_n)
         batch_k(controller.law, P, nominal.pack().copy(), controller.gains.pack(), state0,
-                prep.dt, prep.substeps, prep.Qd, prep.Qdd, prep.Qddd, D, Nq, Nqd,
+                prep.dt, prep.substeps, prep.Qd, prep.Qdd, prep.Qddd, D,
+                np.ascontiguousarray(scale[a:b]), Nq, Nqd,
                 prep.tau_limit, prep.delay, prep.q0, prep.qd0, prep.bounds, nd, w0,
                 min(-(-c // LANES), 4 * get_num_threads()), metrics[a:b], status[a:b])
     rows: dict[str, Any] = {

@@ -331,13 +331,15 @@ def _check_command(cmd, lane, bounds):
 
 @njit(cache=True)
 def rollout_lanes(law, P, first, count, p_model, gains, state0, dt, substeps, Qd, Qdd,
-                  Qddd, D, Nq, Nqd, tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics,
-                  status):
+                  Qddd, D, Dscale, Nq, Nqd, tau_limit, delay, q0, qd0, bounds, nd, w0,
+                  out_metrics, status):
     """Rollouts ``first … first+count−1`` (1 ≤ count ≤ LANES) of a batch in lockstep.
 
     Arguments as :func:`cyltrack.sim.kernel.rollout_core`, except: ``P`` (N, P_SIZE) the packed
     plants of the whole batch; ``state0`` (n_s,) one lane's initial law state; ``D`` (N or 1,
-    n+1, 3) one disturbance per rollout or one shared; ``Nq``, ``Nqd`` (N or 0, n+1, 3)
+    n+1, 3) one disturbance per rollout or one shared, multiplied per joint by ``Dscale`` (N, 3)
+    as it is applied (one product, as ``D · scale`` formed outside would be); ``Nq``, ``Nqd``
+    (N or 0, n+1, 3)
     per-rollout measurement noise (0 rows: none); ``nd`` the law's diagnostics width. The law is
     called once per period for all ``LANES`` lanes (the lane ABI of :mod:`cyltrack.control.abi`);
     the checks, the delay line, saturation and disturbance are passes over lanes. Nothing is
@@ -363,9 +365,12 @@ def rollout_lanes(law, P, first, count, p_model, gains, state0, dt, substeps, Qd
     rdd = np.empty(3)
     rddd = np.empty(3)
     src = np.empty(LANES, dtype=np.int64)  # the batch row of each lane's disturbance and noise
+    dsc = np.empty((3, LANES))
     for lane in range(LANES):
         # spare lanes (lane ≥ count) idle on a copy of the group's first rollout
         src[lane] = first + lane if lane < count else first
+        for j in range(3):
+            dsc[j, lane] = Dscale[src[lane], j]
         for c in range(P_SIZE):
             S[_at(ROW_P + c, lane)] = P[src[lane], c]
         for j in range(3):
@@ -431,7 +436,7 @@ def rollout_lanes(law, P, first, count, p_model, gains, state0, dt, substeps, Qd
                     a = lim
                 elif a < -lim:
                     a = -lim
-                d = D[0, k, j] if shared_d else D[src[lane], k, j]
+                d = (D[0, k, j] if shared_d else D[src[lane], k, j]) * dsc[j, lane]
                 S[_at(ROW_T + j, lane)] = a
                 S[_at(ROW_U + j, lane)] = a + d if alive[lane] else 0.0
         if k >= w0:
