@@ -63,7 +63,8 @@ from typing import ClassVar
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.rbf import NN_DIAG, network_k, nn_state, padded, update_k
-from cyltrack.control.sliding import SWITCHES, sliding_terms, switch
+from cyltrack.control.sliding import SWITCHES
+from cyltrack.control.smc import smc_lanes
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
 
@@ -110,19 +111,17 @@ class ASMCNNGains(Gains):
 @compile_law
 def asmc_nn_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     n = padded(int(gains[G_NC]))  # the stored centre count
-    sw = gains[G_SW]
     rob = int(gains[G_ROB])
+    # the SMC part for every lane (the same code as smc, vectorised across lanes): τ_m + K_D s +
+    # K sw(s) into tau_out, s into diag; then each lane's network on top
+    smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
     for lane in range(q.shape[1]):
-        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, G_LAM, q, qd, lane, q_d, qd_d, qdd_d,
-                                               False)
+        s1, s2, s3 = diag[0, lane], diag[1, lane], diag[2, lane]
         st = state[lane]
         t1, t2, t3 = network_k(st, n, gains, G_QC, G_B, q, qd, lane, s1, s2, s3)
-        tau_out[0, lane] = m1 + gains[G_KD] * s1 + gains[G_K] * switch(s1, sw, gains[G_EPS]) + t1
-        tau_out[1, lane] = (m2 + gains[G_KD + 1] * s2
-                            + gains[G_K + 1] * switch(s2, sw, gains[G_EPS + 1]) + t2)
-        tau_out[2, lane] = (m3 + gains[G_KD + 2] * s3
-                            + gains[G_K + 2] * switch(s3, sw, gains[G_EPS + 2]) + t3)
-        diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
+        tau_out[0, lane] += t1
+        tau_out[1, lane] += t2
+        tau_out[2, lane] += t3
         diag[3, lane], diag[4, lane], diag[5, lane] = t1, t2, t3
         leak = 0.0
         if rob == 1:

@@ -65,8 +65,10 @@ def _lanes(p, g, sw, coulomb, q, qd, rd, rv, ra, tau_out, diag):
         diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
 
 
-@compile_law
-def smc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
+@njit(cache=True, inline="always")
+def smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag):
+    """The SMC law on every lane: τ into tau_out, s into diag[0:3]. ``gains`` starts with SMC's
+    layout (lam, k, kd, eps, switch), as :class:`~cyltrack.control.asmc_nn.ASMCNNGains` does."""
     p, rd, rv, ra = shared_inputs(model, q_d, qd_d, qdd_d)
     g = fixed_tuple(gains, N_GAINS)
     # the common case, ratio switch and no Coulomb friction, as a loop without calls (vectorised)
@@ -74,6 +76,11 @@ def smc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
         _lanes(p, g, 1.0, False, q, qd, rd, rv, ra, tau_out, diag)
     else:
         _lanes(p, g, g[12], True, q, qd, rd, rv, ra, tau_out, diag)
+
+
+@compile_law
+def smc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
+    smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
 
 
 class SMC(Controller):
