@@ -5,7 +5,9 @@ rollout with SMC and with ASMC-NN (the RBF law: 50 centres on 9 inputs, 3 output
 updated every step) — the rollout itself (``run_prepared``: inputs already sampled on the grid)
 and the whole ``cyltrack.simulate`` call (validation and reference sampling included) — the same
 law and plant written as a plain numpy loop in this file, their ratio, and batch throughput
-(rollouts/s; the batch advances ``cyltrack.sim.lanes.LANES`` rollouts in lockstep per core).
+(rollouts/s; the batch advances ``cyltrack.sim.lanes.LANES`` rollouts in lockstep per core)
+against the plain batch, a ``prange`` over rollouts each running the single-rollout kernel
+(``plain_prange`` here), whose metrics it must equal bit for bit.
 Ratios are what to compare across machines.
 """
 
@@ -18,10 +20,13 @@ import sys
 import time
 
 import numpy as np
+from numba import njit, prange
 
 import cyltrack as ct
 from cyltrack.control.rbf import rbf_centres
 from cyltrack.reference import Sinusoid
+from cyltrack.sim.batch import BATCH_METRICS, core_metrics
+from cyltrack.sim.kernel import rollout_core
 from cyltrack.sim.lanes import LANES
 from cyltrack.sim.simulate import prepare, run_prepared
 
@@ -64,6 +69,39 @@ def plain_rollout(arm: ct.CylindricalArm, law: str, n_steps: int) -> np.ndarray:
     return q
 
 
+@njit(parallel=True, cache=True)
+def plain_prange(law, P, p_model, gains, state0, dt, substeps, Qd, Qdd, Qddd, D, tau_limit,
+                 delay, q0, qd0, bounds, nd, out):  # type: ignore[no-untyped-def]
+    """The plain batch: a prange over rollouts, each the single-rollout kernel (one lane) into
+    its own trajectory buffers, then its metrics: the reference the lane engine is timed
+    against (and must equal)."""
+    n1 = Qd.shape[0]
+    none = np.zeros((0, 3))
+    for i in prange(P.shape[0]):
+        q = np.empty((n1, 3))
+        qd = np.empty((n1, 3))
+        tau = np.empty((n1, 3))
+        cmd = np.empty((n1, 3))
+        diag = np.empty((n1, nd))
+        status = np.zeros(4, dtype=np.int64)
+        state = state0.reshape(1, -1).copy()
+        rollout_core(law, P[i], p_model, gains, state, dt, substeps, Qd, Qdd, Qddd, D, none,
+                     none, tau_limit, delay, q0, qd0, bounds, q, qd, tau, cmd, diag, status)
+        core_metrics(dt, 0, q, Qd, tau, out[i])
+
+
+def plain_batch(plants: list[ct.CylindricalArm], ctrl: ct.control.Controller,
+                arm: ct.CylindricalArm) -> np.ndarray:
+    prep = prepare(arm, ctrl, REF, T)
+    out = np.empty((len(plants), len(BATCH_METRICS), 3))
+    state0 = np.ascontiguousarray(ctrl.initial_state(arm.params, DT), dtype=np.float64)
+    plain_prange(ctrl.law, np.stack([p.pack() for p in plants]), arm.pack().copy(),
+                 ctrl.gains.pack(), state0, prep.dt, prep.substeps, prep.Qd, prep.Qdd, prep.Qddd,
+                 prep.D, prep.tau_limit, prep.delay, prep.q0, prep.qd0, prep.bounds,
+                 len(ctrl.diag_names), out)
+    return out
+
+
 def best_of(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]
     best = math.inf
     for _ in range(repeat):
@@ -76,6 +114,7 @@ def best_of(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--batch", type=int, default=2000)
+    ap.add_argument("--repeat", type=int, default=1, help="keep the fastest of R batch timings")
     args = ap.parse_args()
     arm = ct.CylindricalArm()
     n = int(T / DT)
@@ -96,9 +135,21 @@ def main() -> None:
     for law in ("smc", "asmc-nn"):
         ctrl = ct.control.make(law)
         ct.simulate_batch(plants[:2], ctrl, REF, T, model=arm)
-        el = best_of(lambda c=ctrl: ct.simulate_batch(plants, c, REF, T, model=arm), 1)
-        print(f"batch {law:8s} N={args.batch}: {args.batch / el:8.0f} rollouts/s "
-              f"(lanes of {LANES})")
+        plain_batch(plants[:2], ctrl, arm)
+        res: dict[str, object] = {}
+        el = best_of(lambda c=ctrl, r=res: r.update(
+            lanes=ct.simulate_batch(plants, c, REF, T, model=arm)), args.repeat)
+        el_plain = best_of(lambda c=ctrl, r=res: r.update(plain=plain_batch(plants, c, arm)),
+                           args.repeat)
+        frame = res["lanes"]
+        plain = res["plain"]
+        assert isinstance(plain, np.ndarray)
+        for k, name in enumerate(BATCH_METRICS):  # the two engines agree bit for bit
+            np.testing.assert_array_equal(frame[name].to_numpy(),  # type: ignore[index]
+                                          plain[:, k, :].ravel())
+        print(f"batch {law:8s} N={args.batch}: lanes of {LANES} {args.batch / el:8.0f} "
+              f"rollouts/s, plain prange {args.batch / el_plain:8.0f} rollouts/s, "
+              f"ratio {el_plain / el:5.2f}, identical metrics")
     code = ("import cyltrack as ct; ct.simulate(ct.CylindricalArm(), ct.control.make('smc'), "
             "ct.reference.Constant((1, 0.5, 0.75)), 10.0)")
     el = best_of(lambda: subprocess.run([sys.executable, "-c", code], check=True), 3)

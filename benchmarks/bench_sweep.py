@@ -40,6 +40,8 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1,
                     help="time each sweep R times and keep the fastest (a shared machine)")
     ap.add_argument("--no-dask", action="store_true", help="skip the LocalCluster comparison")
+    ap.add_argument("--dask-monitors", action="store_true",
+                    help="keep the Dask worker's profiler and memory monitor at their defaults")
     a = ap.parse_args()
     kw = {"vary": "mass=0.2,inertia=0.2", "seed": 0, "duration": a.duration, "chunk": a.chunk}
     names = [s.strip() for s in a.controllers.split(",")]
@@ -60,8 +62,18 @@ def main() -> None:
 
     # Dask's nanny sets OMP_NUM_THREADS=1 in its workers by default; numba's OpenMP threading
     # layer then runs the batch engine on one core. Give the worker every core, as local has.
+    # On two cores the worker's own monitors (the statistical profiler every 10 ms, memory every
+    # 100 ms) take their time from the compute; a throughput run turns them off (--dask-monitors
+    # keeps Dask's defaults).
     cores = str(os.cpu_count() or 1)
-    with dask.config.set({"distributed.nanny.pre-spawn-environ.OMP_NUM_THREADS": cores}), \
+    quiet = {} if a.dask_monitors else {
+        "distributed.worker.profile.enabled": False,
+        "distributed.worker.memory.monitor-interval": "5s",
+        "distributed.admin.system-monitor.interval": "5s",
+        "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False,
+        "distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": False}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.OMP_NUM_THREADS": cores,
+                          **quiet}), \
             LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster, Client(cluster) as client:
         for name in names:

@@ -63,8 +63,10 @@ _BATCH_LOCK = threading.Lock()
 
 def rollout_seeds(seed: int, index: int) -> tuple[np.random.Generator, int]:
     """(generator of rollout ``index``'s draws, integer seed of its simulation)."""
-    child = np.random.SeedSequence(seed, spawn_key=(index,))
-    draws, sim = child.spawn(2)
+    # the two children SeedSequence(seed, spawn_key=(index,)).spawn(2) would give, built
+    # directly (the same streams, one SeedSequence fewer per rollout)
+    draws = np.random.SeedSequence(seed, spawn_key=(index, 0))
+    sim = np.random.SeedSequence(seed, spawn_key=(index, 1))
     return np.random.default_rng(draws), int(sim.generate_state(1, np.uint64)[0])
 
 
