@@ -1,14 +1,15 @@
 """``simulate_batch``: N rollouts across all cores, metrics only.
 
 Rollouts run in groups of ``LANES`` advanced in lockstep (:mod:`cyltrack.sim.lanes`: per control
-period the law once per lane, then the plants of the group integrated together, vectorised across
-lanes), the groups in a numba ``prange`` over blocks of groups. Each lane performs the same
-floating-point operations in the same order as the single-rollout loop of :func:`cyltrack.simulate`
-(``rollout_core``), so rollout i equals the single rollout with the same plant, disturbance scale
-and seed bit for bit. Inputs that differ per rollout: the plant (masses, payload, friction), a
-per-joint multiplier on the disturbance, and the seed (disturbance noise and measurement noise,
-drawn exactly as ``simulate`` draws them). Memory is bounded by running ``chunk`` rollouts at a
-time; no trajectory is stored (the metrics are accumulated as a group runs).
+period the law once for the whole group, its lane ABI, then the plants of the group integrated
+together, vectorised across lanes), the groups in a numba ``prange`` over blocks of groups. Each
+lane performs the same floating-point operations in the same order as the single-rollout loop of
+:func:`cyltrack.simulate` (``rollout_core``), so rollout i equals the single rollout with the same
+plant, disturbance scale and seed bit for bit. Inputs that differ per rollout: the plant (masses,
+payload, friction), a per-joint multiplier on the disturbance, and the seed (disturbance noise
+and measurement noise, drawn exactly as ``simulate`` draws them). Memory is bounded by running
+``chunk`` rollouts at a time; no trajectory is stored (the metrics are accumulated as a group
+runs).
 
 Metrics, per joint, over t ≥ ``window_start`` (definitions as in :mod:`cyltrack.metrics`): rmse,
 max_abs_error, iae, ise, itae, control_energy, rms_tau, peak_tau, chattering. They equal

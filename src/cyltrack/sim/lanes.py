@@ -57,7 +57,11 @@ from cyltrack.model.params import (
     P_VISC,
 )
 
-#: rollouts advanced together; 8 float64 fill one AVX-512 register (two AVX2 registers)
+#: rollouts advanced together. LLVM vectorises a loop of unknown length (a law's loop over its
+#: lanes) 8 wide and 4 deep, 32 per pass with AVX-512, and does a shorter one element by element:
+#: 32 lanes let every law's lane loop and the integration run as vectors (2,000 SMC rollouts of
+#: 10 s through simulate_batch: ~4,600/s in lanes of 8, ~10,600/s in lanes of 32, this 2-core
+#: machine). A group's bank is ~17 KB.
 LANES = 32
 
 
