@@ -135,6 +135,37 @@ def _lane_states(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return X, rng.normal(0, 100, (LANES, 3))
 
 
+def test_per_rollout_disturbances_give_the_single_rollouts_bit_for_bit() -> None:
+    """Each rollout its own disturbance (onsets, joints, a random one, none), with per-rollout
+    scales and seeds: rollout i equals simulate with disturbance=disturbances[i]."""
+    n = 5
+    plants = _plants(n)
+    dists = [Step(3, 30.0, onset=0.1), Step(3, 30.0, onset=0.45), None,
+             [Step(2, -50.0, onset=0.2), BandLimitedNoise(3, std=4.0, bandwidth=5.0)],
+             Step(1, 5.0, onset=0.0, end=0.5)]
+    scale = np.random.default_rng(8).uniform(0.5, 1.5, (n, 3))
+    seeds = list(range(40, 40 + n))
+    ctrl = ct.control.make("smc")
+    df = simulate_batch(plants, ctrl, REF, T, model=ARM, seeds=seeds, disturbance_scale=scale,
+                        disturbances=dists, chunk=3)
+    for i in range(n):
+        single = ct.simulate(plants[i], ctrl, REF, T, model=ARM, seed=seeds[i],
+                             disturbance=dists[i], disturbance_scale=scale[i])
+        assert np.array_equal(_batch_row(df, i), result_metrics(single)), i
+
+
+def test_per_rollout_disturbances_are_checked() -> None:
+    plants = _plants(3)
+    ctrl = ct.control.make("smc")
+    with pytest.raises(ValueError, match="disturbances: expected 3"):
+        simulate_batch(plants, ctrl, REF, T, disturbances=[None, None])
+    with pytest.raises(ValueError, match="not both"):
+        simulate_batch(plants, ctrl, REF, T, disturbances=[None] * 3,
+                       disturbance=Step(3, 1.0))
+    with pytest.raises(ValueError, match=r"disturbances\[2\]: .*expected Step"):
+        simulate_batch(plants, ctrl, REF, T, disturbances=[None, None, "kick"])
+
+
 @pytest.mark.parametrize("coulomb", [False, True])
 def test_lane_accel_equals_accel_s_bit_for_bit(coulomb: bool) -> None:
     rng = np.random.default_rng(11)

@@ -56,7 +56,7 @@ def triple(name: str, value: Sequence[float] | ArrayLike, *, lower: float | None
             and all(type(x) is float and math.isfinite(x) for x in value)):
         # the common case (a frozen dataclass revalidated by ``replace``) without numpy: a Monte
         # Carlo sweep builds one parameter set per rollout
-        arr: Sequence[float] = value
+        arr: Sequence[float] | FloatArray = value
     else:
         arr = vector(name, value, 3)
     if lower is not None:

@@ -130,7 +130,8 @@ def result_metrics(res: Result, window_start: float = 0.0) -> FloatArray:
 def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, reference: Any,
                    duration: float, *, model: CylindricalArm | None = None,
                    seeds: Sequence[int | None] | None = None,
-                   disturbance_scale: FloatArray | None = None, window_start: float = 0.0,
+                   disturbance_scale: FloatArray | None = None,
+                   disturbances: Sequence[Any] | None = None, window_start: float = 0.0,
                    chunk: int = 512, **kwargs: Any) -> pd.DataFrame:
     """Run one rollout per plant (``model`` is every rollout's nominal arm; default: the first
     plant) and return a frame with one row per rollout × joint: rollout, joint, the metrics
@@ -138,6 +139,9 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
 
     ``seeds[i]`` and ``disturbance_scale[i]`` (a per-joint multiplier on the disturbance) are the
     rollout's; other keyword arguments are those of :func:`cyltrack.simulate` and are shared.
+    ``disturbances[i]`` (instead of a shared ``disturbance``) is rollout i's own disturbance, as
+    ``simulate`` takes it (one, a list, or None): each is sampled into its own (n, 3) profile, so
+    memory grows by ``chunk`` such profiles.
     """
     if "seed" in kwargs:
         raise ValueError("seed: a batch takes one seed per rollout, as seeds=[...]")
@@ -157,6 +161,15 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         raise ValueError(f"disturbance_scale: expected finite shape ({N}, 3), got {scale.shape}")
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise ValueError(f"chunk: must be an integer >= 1, got {chunk!r}")
+    per_rollout = disturbances is not None
+    if per_rollout:
+        if "disturbance" in kwargs:
+            raise ValueError("disturbances: give either one shared disturbance= or one per "
+                             "rollout as disturbances=[...], not both")
+        dists = list(disturbances)  # type: ignore[arg-type]
+        if len(dists) != N:
+            raise ValueError(f"disturbances: expected {N} (one per plant), got {len(dists)}")
+        kwargs = {**kwargs, "disturbance": dists[0]}
     nominal = model if model is not None else plants[0]
     prep = prepare(plants[0], controller, reference, duration, model=nominal, seed=seeds_l[0],
                    **kwargs)
@@ -165,9 +178,9 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         raise ValueError(f"window_start: must lie in [0, {duration}) s, got {window_start}")
     noise: MeasurementNoise | None = kwargs.get("noise")
     dist = kwargs.get("disturbance")
-    random_dist = dist is not None and any(
+    random_dist = per_rollout or (dist is not None and any(
         type(d).__name__ == "BandLimitedNoise"
-        for d in ([dist] if not isinstance(dist, Sequence) else dist))
+        for d in ([dist] if not isinstance(dist, Sequence) else dist)))
     n1 = prep.t.shape[0]
     state0 = np.ascontiguousarray(controller.initial_state(nominal.params, prep.dt),
                                   dtype=np.float64)
@@ -178,7 +191,7 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         b = min(N, a + chunk)
         c = b - a
         P = np.ascontiguousarray(np.stack([p.pack() for p in plants[a:b]]))
-        # a deterministic disturbance is passed once, not c copies of (n1, 3): the kernel
+        # a shared deterministic disturbance is passed once, not c copies of (n1, 3): the kernel
         # applies each rollout's scale as it adds it (the same product as base · scale here)
         shared = not random_dist
         D = np.ascontiguousarray(prep.D[None]) if shared else np.empty((c, n1, 3))
@@ -187,7 +200,12 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         for i in range(0 if shared and noise is None else c):
             ss = np.random.SeedSequence(seeds_l[a + i])
             rng_d, rng_n = (np.random.default_rng(s) for s in ss.spawn(2))
-            if random_dist:
+            if per_rollout:
+                try:
+                    D[i] = sample_disturbances(dists[a + i], prep.t, rng_d)
+                except ValueError as exc:
+                    raise ValueError(f"disturbances[{a + i}]: {exc}") from None
+            elif random_dist:
                 D[i] = sample_disturbances(dist, prep.t, rng_d)
             if noise is not None:
                 Nq[i], Nqd[i] = noise.sample(n1, rng_n)

@@ -13,9 +13,9 @@ Every controller sees the same N plants (common random numbers), so their differ
 sampling noise between controllers.
 
 Onset. The batch engine scales one shared disturbance profile per rollout; a rollout whose onset
-differs needs its own profile, so a chunk is split into groups of equal onset (drawn onsets are
-rounded to the control period) and each group is one batch call. Varying ``onset`` therefore
-costs up to one batch call per rollout.
+differs needs its own profile (drawn onsets are rounded to the control period), so when ``onset``
+varies each rollout's shifted disturbance is sampled into its own (n, 3) profile and the chunk is
+still one batch (``simulate_batch(disturbances=...)``), 256 profiles in memory at a time.
 
 Files (``out`` given): ``sweep.json`` (the parameters), ``chunks/<controller>/<a>-<b>.parquet``
 (written atomically as each chunk finishes: an interrupted sweep keeps them, and running again
@@ -170,25 +170,20 @@ def run_chunk(task: ChunkTask) -> pd.DataFrame:
         kw["noise"] = MeasurementNoise(q_std=(spec.noise_q or 0.0,) * 3,
                                        qd_std=(spec.noise_qd or 0.0,) * 3)
     draws = [draw(spec, sc.plant, task.seed, i, dt) for i in range(task.start, task.stop)]
-    groups: dict[float | None, list[int]] = {}
-    for k, d in enumerate(draws):
-        groups.setdefault(d.onset, []).append(k)
-    frames = []
-    for onset, members in groups.items():
-        gkw = dict(kw)
-        if onset is not None:
-            gkw["disturbance"] = _shift_onset(kw["disturbance"], onset)
-        with _BATCH_LOCK:
-            f = simulate_batch([draws[k].plant for k in members], ctrl, sc.reference,
-                               task.duration, seeds=[draws[k].sim_seed for k in members],
-                               disturbance_scale=np.array([[draws[k].dist_scale] * 3
-                                                           for k in members]),
-                               window_start=task.window_start, **gkw)
-        idx = np.asarray(members)[f["rollout"].to_numpy()]
-        f["rollout"] = idx + task.start
-        frames.append(f)
-    df = pd.concat(frames, ignore_index=True).sort_values(["rollout", "joint"],
-                                                          ignore_index=True)
+    bkw: dict[str, Any] = {}
+    if spec.onset is not None:
+        # each rollout its own onset: its own sampled profile, all in one batch (in inner chunks
+        # of 256, 256 profiles of (n, 3) at a time)
+        shared = kw.pop("disturbance")
+        # (every draw has an onset when spec.onset is set; `or` only satisfies the type)
+        bkw = {"disturbances": [_shift_onset(shared, d.onset or 0.0) for d in draws],
+               "chunk": 256}
+    with _BATCH_LOCK:
+        df = simulate_batch([d.plant for d in draws], ctrl, sc.reference, task.duration,
+                            seeds=[d.sim_seed for d in draws],
+                            disturbance_scale=np.array([[d.dist_scale] * 3 for d in draws]),
+                            window_start=task.window_start, **bkw, **kw)
+    df["rollout"] = df["rollout"].to_numpy() + task.start
     rows = pd.DataFrame([d.row() for d in draws]).loc[df["rollout"] - task.start]
     df = pd.concat([df, rows.reset_index(drop=True)], axis=1)
     df.insert(0, "controller", task.controller)
