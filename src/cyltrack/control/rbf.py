@@ -10,18 +10,21 @@ network's loops are compiled with reassociation and fused multiply-add allowed (
 LLVM vectorises their sums; the order it picks is fixed in the binary, so results are
 deterministic and the same in a batch as in a single rollout.
 
-φ uses :func:`exp_neg`, an exponential made of multiplications only (a polynomial and repeated
-squaring), because the compiler can vectorise it over the centres where it cannot vectorise calls
-to the C library's ``exp``; it agrees with ``math.exp`` to about 1e-13 relative.
+φ uses :func:`exp_neg`, an exponential made of multiplications, a polynomial and a power of two
+built from its bits, because the compiler can vectorise it over the centres where it cannot
+vectorise calls to the C library's ``exp``; it agrees with ``math.exp`` to about 2e-16 relative.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import struct
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic, overload
 
 from cyltrack.validation import FloatArray
 
@@ -91,39 +94,69 @@ def centres_view(state: FloatArray, n_centres: float) -> FloatArray:
     return state[3 * m:3 * m + N_IN * m].reshape(N_IN, m)[:, :n]
 
 
-# exp(−y) = (exp(−y/2^m))^(2^m): |y/2^m| ≤ 800/1024 < 0.79 after the cap, where the Taylor
-# polynomial below is exact to < 1e-18; m squarings multiply its relative error by at most 2^m
-_SQUARINGS = 10
+def _power_of_two(e: int) -> float:
+    """2^(e − 1023) for 1 ≤ e ≤ 2046: the double whose exponent field is e (mantissa 0)."""
+    return float(struct.unpack("<d", struct.pack("<q", e << 52))[0])
+
+
+@intrinsic
+def _bits_as_double(typingctx, bits):
+    # reinterpret an int64 as the float64 with the same bits: one register move, vectorisable
+    if not isinstance(bits, types.Integer):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return types.float64(types.int64), codegen
+
+
+@overload(_power_of_two)
+def _power_of_two_compiled(e):
+    def impl(e):
+        return _bits_as_double(e << 52)
+
+    return impl
+
+
+# Cody–Waite: ln 2 = LN2_HI + LN2_LO with LN2_HI's low 32 mantissa bits zero, so k·LN2_HI is
+# exact for the k used here (< 2^11); constants as in fdlibm's exp
+_LOG2E = 1.4426950408889634
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
 
 
 @njit(cache=True, inline="always")
 def exp_neg(y):
     """exp(−y) for y ≥ 0, without calling the C library (so a loop of it vectorises).
 
-    y is capped at 800, where exp(−y) is already 0 in double precision.
+    y = k ln 2 + r with k = round(y / ln 2) and |r| ≤ ln 2 / 2, computed in two parts so r is
+    exact to an ulp; exp(−r) by its Taylor polynomial of degree 13 (remainder < 5e-18 on
+    |r| ≤ 0.35); 2^−k built from its bits, in two halves so that results down to the smallest
+    subnormal come out right. Relative error ~2e-16 where the result is normal; 0 for y ≥ 746,
+    where exp(−y) rounds to 0 in double precision.
     """
-    r = -min(y, 800.0) * (1.0 / 1024.0)
-    p = 1.0 / 355687428096000.0
-    p = p * r + 1.0 / 20922789888000.0
-    p = p * r + 1.0 / 1307674368000.0
-    p = p * r + 1.0 / 87178291200.0
-    p = p * r + 1.0 / 6227020800.0
-    p = p * r + 1.0 / 479001600.0
-    p = p * r + 1.0 / 39916800.0
-    p = p * r + 1.0 / 3628800.0
-    p = p * r + 1.0 / 362880.0
-    p = p * r + 1.0 / 40320.0
-    p = p * r + 1.0 / 5040.0
-    p = p * r + 1.0 / 720.0
-    p = p * r + 1.0 / 120.0
-    p = p * r + 1.0 / 24.0
-    p = p * r + 1.0 / 6.0
-    p = p * r + 0.5
-    p = p * r + 1.0
-    p = p * r + 1.0
-    for _ in range(_SQUARINGS):
-        p = p * p
-    return p
+    yc = min(y, 746.0)
+    k = int(yc * _LOG2E + 0.5)
+    kf = float(k)
+    x = (kf * _LN2_HI - yc) + kf * _LN2_LO  # −r
+    p = 1.0 / 6227020800.0
+    p = p * x + 1.0 / 479001600.0
+    p = p * x + 1.0 / 39916800.0
+    p = p * x + 1.0 / 3628800.0
+    p = p * x + 1.0 / 362880.0
+    p = p * x + 1.0 / 40320.0
+    p = p * x + 1.0 / 5040.0
+    p = p * x + 1.0 / 720.0
+    p = p * x + 1.0 / 120.0
+    p = p * x + 1.0 / 24.0
+    p = p * x + 1.0 / 6.0
+    p = p * x + 0.5
+    p = p * x + 1.0
+    p = p * x + 1.0
+    h = k >> 1
+    v = (p * _power_of_two(1023 - h)) * _power_of_two(1023 - (k - h))
+    return v if y < 746.0 else 0.0
 
 
 #: the network's loops only may reassociate sums and contract a·b + c into one fused multiply-add:
