@@ -20,7 +20,7 @@ from typing import ClassVar
 
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.rbf import NN_DIAG, network_k, nn_state, padded, update_k
+from cyltrack.control.rbf import NN_DIAG, network_k, network_scales, nn_state, padded, update_k
 from cyltrack.control.sliding import SWITCHES, sliding_terms, switch
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
@@ -55,11 +55,12 @@ P_LAM, P_K, P_EPS, P_SW, P_GAMMA, P_NC, P_B, P_QC, P_QS, P_QDS, P_SS = (
 def asmc_nn_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     n = padded(int(gains[P_NC]))  # the stored centre count
     sw = gains[P_SW]
+    sc = network_scales(gains, P_QC, P_B)
     for lane in range(q.shape[1]):
         s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, P_LAM, q, qd, lane, q_d, qd_d, qdd_d,
                                                True)
         st = state[lane]
-        t1, t2, t3 = network_k(st, n, gains, P_QC, P_B, q, qd, lane, s1, s2, s3)
+        t1, t2, t3 = network_k(st, n, sc, q, qd, lane, s1, s2, s3)
         tau_out[0, lane] = m1 - gains[P_K] * switch(s1, sw, gains[P_EPS]) + t1
         tau_out[1, lane] = m2 - gains[P_K + 1] * switch(s2, sw, gains[P_EPS + 1]) + t2
         tau_out[2, lane] = m3 - gains[P_K + 2] * switch(s3, sw, gains[P_EPS + 2]) + t3

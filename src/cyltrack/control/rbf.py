@@ -234,23 +234,36 @@ def _update_row(state, o, ophi, n, gs, inv):
 
 
 @njit(cache=True, inline="always")
-def inputs_k(state, n, gains, iqc, q, qd, lane, s1, s2, s3):
-    """x = ((q − q_c)/q_s, q̇/q̇_s, s/s_s) of lane ``lane`` (column of q, q̇) into the state's
-    x block (``state`` is that lane's row); q_c, q_s, q̇_s, s_s are gains[iqc : iqc + 12]."""
-    ox = 3 * n + N_IN * n + n
-    for j in range(3):
-        state[ox + j] = (q[j, lane] - gains[iqc + j]) / gains[iqc + 3 + j]
-        state[ox + 3 + j] = qd[j, lane] / gains[iqc + 6 + j]
-    state[ox + 6] = s1 / gains[iqc + 9]
-    state[ox + 7] = s2 / gains[iqc + 10]
-    state[ox + 8] = s3 / gains[iqc + 11]
+def network_scales(gains, iqc, ib):
+    """(q_c (3), 1/q_s (3), 1/q̇_s (3), 1/s_s (3), 1/(2b²)) from gains[iqc : iqc + 12] and the
+    width b = gains[ib]: read once per law call, so each lane's inputs cost multiplications, not
+    divisions."""
+    g = gains
+    return ((g[iqc], g[iqc + 1], g[iqc + 2]),
+            (1.0 / g[iqc + 3], 1.0 / g[iqc + 4], 1.0 / g[iqc + 5]),
+            (1.0 / g[iqc + 6], 1.0 / g[iqc + 7], 1.0 / g[iqc + 8]),
+            (1.0 / g[iqc + 9], 1.0 / g[iqc + 10], 1.0 / g[iqc + 11]),
+            0.5 / (g[ib] * g[ib]))
 
 
 @njit(cache=True, inline="always")
-def network_k(state, n, gains, iqc, ib, q, qd, lane, s1, s2, s3):
+def inputs_k(state, n, sc, q, qd, lane, s1, s2, s3):
+    """x = ((q − q_c)/q_s, q̇/q̇_s, s/s_s) of lane ``lane`` (column of q, q̇) into the state's
+    x block (``state`` is that lane's row); ``sc`` from :func:`network_scales`."""
+    qc, iqs, iqds, iss, _ = sc
+    ox = 3 * n + N_IN * n + n
+    for j in range(3):
+        state[ox + j] = (q[j, lane] - qc[j]) * iqs[j]
+        state[ox + 3 + j] = qd[j, lane] * iqds[j]
+    state[ox + 6] = s1 * iss[0]
+    state[ox + 7] = s2 * iss[1]
+    state[ox + 8] = s3 * iss[2]
+
+
+@njit(cache=True, inline="always")
+def network_k(state, n, sc, q, qd, lane, s1, s2, s3):
     """τ_NN = Wᵀφ(x) for x = normalised (q, q̇, s) of lane ``lane``, whose state row is
-    ``state``: inputs, features and outputs in one call. q_c … s_s are gains[iqc : iqc + 12], the
-    width b is gains[ib]."""
-    inputs_k(state, n, gains, iqc, q, qd, lane, s1, s2, s3)
-    features_k(state, n, 0.5 / (gains[ib] * gains[ib]))
+    ``state``: inputs, features and outputs in one call; ``sc`` from :func:`network_scales`."""
+    inputs_k(state, n, sc, q, qd, lane, s1, s2, s3)
+    features_k(state, n, sc[4])
     return outputs_k(state, n)
