@@ -27,7 +27,7 @@ from numba import njit
 
 from cyltrack.control.abi import fixed_tuple
 from cyltrack.model.dynamics import coriolis_times_s, friction_s, gravity2_s, mass_diag_s
-from cyltrack.model.params import P_COUL, P_SIZE, P_VISC
+from cyltrack.model.params import P_SIZE
 
 SWITCHES = ("sign", "ratio", "sat", "tanh")
 
@@ -58,18 +58,12 @@ def shared_inputs(model, q_d, qd_d, qdd_d):
 
 
 @njit(cache=True, inline="always")
-def has_coulomb(p):
-    """Whether the packed model ``p`` has a non-zero Coulomb friction level."""
-    return p[P_COUL] != 0.0 or p[P_COUL + 1] != 0.0 or p[P_COUL + 2] != 0.0
-
-
-@njit(cache=True, inline="always")
 def sliding_terms(model, gains, il, q, qd, lane, q_d, qd_d, qdd_d, printed, coulomb=True):
     """(s1, s2, s3, τ_m1, τ_m2, τ_m3) of lane ``lane`` (column of q, q̇) with λ = gains[il : il + 3].
 
     ``model``, ``gains`` and the reference may be arrays or tuples (:func:`shared_inputs`).
     ``coulomb=False`` leaves out the Coulomb terms of F̂ (exact when the nominal model has none,
-    :func:`has_coulomb`): a lane loop without the ``tanh`` call vectorises.
+    ``has_coulomb``; see :func:`~cyltrack.model.dynamics.friction_s`).
 
     ``printed=False``: τ_m = M̂ q̈_r + Ĉ q̇_r + Ĝ + F̂ (corrected); ``printed=True``: eq. 5 as
     printed, M̂ q̈_d + Ĉ q̇_d + Ĝ (no friction term).
@@ -90,9 +84,7 @@ def sliding_terms(model, gains, il, q, qd, lane, q_d, qd_d, qdd_d, printed, coul
     c1, c3 = coriolis_times_s(model, x3, v1, v3, r1, r3)
     if printed:  # eq. 5 has no friction term
         f1, f2, f3 = 0.0, 0.0, 0.0
-    elif coulomb:
-        f1, f2, f3 = friction_s(model, v1, v2, v3)
-    else:  # viscous only: exact when every f_c is zero, and free of calls
-        f1, f2, f3 = model[P_VISC] * v1, model[P_VISC + 1] * v2, model[P_VISC + 2] * v3
+    else:
+        f1, f2, f3 = friction_s(model, v1, v2, v3, coulomb)
     return (s1, s2, s3, m1 * a1 + c1 + f1, m2 * a2 + gravity2_s(model) + f2,
             m3 * a3 + c3 + f3)

@@ -38,7 +38,8 @@ from numba import njit
 
 from cyltrack.control.abi import compile_law, fixed_tuple
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.sliding import SWITCHES, has_coulomb, shared_inputs, sliding_terms, switch
+from cyltrack.control.sliding import SWITCHES, shared_inputs, sliding_terms, switch
+from cyltrack.model.dynamics import has_coulomb
 
 N_GAINS = 13  # lam, k, kd, eps (3 each), switch
 

@@ -30,10 +30,10 @@ def _h(p: np.ndarray, q3: float) -> float:
 
 
 @njit(cache=True, inline="always")
-def _friction1(p: np.ndarray, v: float, i: int, vc: float) -> float:
+def _friction1(p: np.ndarray, v: float, i: int, vc: float, coulomb: bool) -> float:
     # tanh dominates the cost of a dynamics call: skip it when the arm has no Coulomb friction
     f = p[P_VISC + i] * v
-    if p[P_COUL + i] != 0.0:
+    if coulomb and p[P_COUL + i] != 0.0:
         f += p[P_COUL + i] * math.tanh(v / vc)
     return f
 
@@ -61,10 +61,23 @@ def gravity2_s(p: np.ndarray) -> float:
 
 
 @njit(cache=True, inline="always")
-def friction_s(p: np.ndarray, v1: float, v2: float, v3: float) -> tuple[float, float, float]:
-    """F(q̇) as scalars."""
+def friction_s(p: np.ndarray, v1: float, v2: float, v3: float,
+               coulomb: bool = True) -> tuple[float, float, float]:
+    """F(q̇) as scalars.
+
+    ``coulomb=False`` leaves the Coulomb terms out, exact when :func:`has_coulomb` is False: a
+    caller that has checked that once keeps the ``tanh`` call (and its branch) out of a loop
+    that should vectorise.
+    """
     vc = p[P_VC]
-    return _friction1(p, v1, 0, vc), _friction1(p, v2, 1, vc), _friction1(p, v3, 2, vc)
+    return (_friction1(p, v1, 0, vc, coulomb), _friction1(p, v2, 1, vc, coulomb),
+            _friction1(p, v3, 2, vc, coulomb))
+
+
+@njit(cache=True, inline="always")
+def has_coulomb(p: np.ndarray) -> bool:
+    """Whether the packed parameters ``p`` have a non-zero Coulomb friction level."""
+    return p[P_COUL] != 0.0 or p[P_COUL + 1] != 0.0 or p[P_COUL + 2] != 0.0
 
 
 @njit(cache=True)
