@@ -70,8 +70,8 @@ from cyltrack.validation import FloatArray
 
 ROBUST = ("none", "sigma", "e-mod", "projection")
 
-# gains layout (pack order = field order)
-G_LAM, G_K, G_KD, G_EPS, G_SW = 0, 3, 6, 9, 12
+# gains layout (pack order = field order): lam, k, kd, eps, switch at 0 … 12 are smc's layout,
+# which smc_lanes reads
 G_GAMMA, G_NC, G_B, G_ROB, G_KAPPA, G_SIGMA, G_WMAX = 13, 16, 17, 18, 19, 20, 21
 G_QC, G_QS, G_QDS, G_SS = 22, 25, 28, 31
 

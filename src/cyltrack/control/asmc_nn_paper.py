@@ -21,7 +21,8 @@ from typing import ClassVar
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.rbf import NN_DIAG, network_k, network_scales, nn_state, padded, update_k
-from cyltrack.control.sliding import SWITCHES, sliding_terms, switch
+from cyltrack.control.sliding import SWITCHES
+from cyltrack.control.smc_paper import smc_paper_lanes
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
 
@@ -46,25 +47,24 @@ class ASMCNNPaperGains(Gains):
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {"switch": SWITCHES}
 
 
-# gains layout
-P_LAM, P_K, P_EPS, P_SW, P_GAMMA, P_NC, P_B, P_QC, P_QS, P_QDS, P_SS = (
-    0, 3, 6, 9, 10, 13, 14, 15, 18, 21, 24)
+# gains layout (pack order = field order): lam, k, eps, switch at 0 … 9 are smc-paper's layout,
+# which smc_paper_lanes reads
+P_GAMMA, P_NC, P_B, P_QC, P_QS, P_QDS, P_SS = 10, 13, 14, 15, 18, 21, 24
 
 
 @compile_law
 def asmc_nn_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     n = padded(int(gains[P_NC]))  # the stored centre count
-    sw = gains[P_SW]
     sc = network_scales(gains, P_QC, P_B)
+    # the printed SMC part for every lane (smc-paper's own code), then each lane's network on top
+    smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
     for lane in range(q.shape[1]):
-        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, P_LAM, q, qd, lane, q_d, qd_d, qdd_d,
-                                               True)
+        s1, s2, s3 = diag[0, lane], diag[1, lane], diag[2, lane]
         st = state[lane]
         t1, t2, t3 = network_k(st, n, sc, q, qd, lane, s1, s2, s3)
-        tau_out[0, lane] = m1 - gains[P_K] * switch(s1, sw, gains[P_EPS]) + t1
-        tau_out[1, lane] = m2 - gains[P_K + 1] * switch(s2, sw, gains[P_EPS + 1]) + t2
-        tau_out[2, lane] = m3 - gains[P_K + 2] * switch(s3, sw, gains[P_EPS + 2]) + t3
-        diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
+        tau_out[0, lane] += t1
+        tau_out[1, lane] += t2
+        tau_out[2, lane] += t3
         diag[3, lane], diag[4, lane], diag[5, lane] = t1, t2, t3
         diag[6, lane] = update_k(st, n, s1, s2, s3, dt, gains, P_GAMMA, 0.0)
 

@@ -25,6 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+from numba import njit
+
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.sliding import SWITCHES, sliding_terms, switch
@@ -41,8 +43,11 @@ class SMCPaperGains(Gains):
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {"switch": SWITCHES}
 
 
-@compile_law
-def smc_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
+@njit(cache=True, inline="always")
+def smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag):
+    """The printed SMC on every lane: τ into tau_out, s into diag[0:3]. ``gains`` starts with
+    its layout (lam, k, eps, switch), as
+    :class:`~cyltrack.control.asmc_nn_paper.ASMCNNPaperGains` does."""
     for lane in range(q.shape[1]):
         s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, lane, q_d, qd_d,
                                                qdd_d, True)
@@ -50,6 +55,11 @@ def smc_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, 
         tau_out[1, lane] = m2 - gains[4] * switch(s2, gains[9], gains[7])
         tau_out[2, lane] = m3 - gains[5] * switch(s3, gains[9], gains[8])
         diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
+
+
+@compile_law
+def smc_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
+    smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
 
 
 class SMCPaper(Controller):
