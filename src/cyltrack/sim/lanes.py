@@ -333,6 +333,20 @@ def _check_command(cmd, lane, bounds):
     return -1, 0
 
 
+@njit(cache=True, inline="always")
+def _stop_flagged(check, data, bounds, flag, status, first, k, S, alive):
+    """Stop every flagged lane with the joint and reason ``check(data, lane, bounds)`` finds
+    (:func:`_check_state` or :func:`_check_command`); returns how many were stopped."""
+    stopped = 0
+    for lane in range(LANES):
+        if flag[lane]:
+            j, reason = check(data, lane, bounds)
+            _stop(status, first + lane, k, j, reason, S, lane)
+            alive[lane] = False
+            stopped += 1
+    return stopped
+
+
 @njit(cache=True)
 def rollout_lanes(law, P, first, count, p_model, gains, state0, dt, substeps, Qd, Qdd,
                   Qddd, D, Dscale, Nq, Nqd, tau_limit, delay, q0, qd0, bounds, nd, w0,
@@ -393,12 +407,7 @@ def rollout_lanes(law, P, first, count, p_model, gains, state0, dt, substeps, Qd
     for k in range(n + 1):
         # 1. stop a lane whose true state is non-finite or beyond its bound
         if _state_suspect(S, alive, bounds, flag) > 0:
-            for lane in range(LANES):
-                if flag[lane]:
-                    j, reason = _check_state(S, lane, bounds)
-                    _stop(status, first + lane, k, j, reason, S, lane)
-                    alive[lane] = False
-                    nalive -= 1
+            nalive -= _stop_flagged(_check_state, S, bounds, flag, status, first, k, S, alive)
         if nalive == 0:
             break
         if k == n:  # the last sample repeats the last applied torque (ROW_T holds it, or 0)
@@ -421,12 +430,7 @@ def rollout_lanes(law, P, first, count, p_model, gains, state0, dt, substeps, Qd
             rddd[j] = Qddd[k, j]
         law(k * dt, dt, qm, qdm, rd, rdd, rddd, gains, p_model, state, cmd, diag)
         if _command_suspect(cmd, alive, bounds, flag) > 0:
-            for lane in range(LANES):
-                if flag[lane]:
-                    j, reason = _check_command(cmd, lane, bounds)
-                    _stop(status, first + lane, k, j, reason, S, lane)
-                    alive[lane] = False
-                    nalive -= 1
+            nalive -= _stop_flagged(_check_command, cmd, bounds, flag, status, first, k, S, alive)
         # 3. delay line, saturation, disturbance; a stopped lane gets zero input
         slot = k % (delay + 1)
         old = (k + 1) % (delay + 1)
