@@ -62,7 +62,14 @@ from typing import ClassVar
 
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.rbf import NN_DIAG, network_k, network_scales, nn_state, padded, update_k
+from cyltrack.control.rbf import (
+    NN_DIAG,
+    add_network,
+    network_scales,
+    nn_state,
+    padded,
+    update_k,
+)
 from cyltrack.control.sliding import SWITCHES
 from cyltrack.control.smc import smc_lanes
 from cyltrack.model.params import ArmParameters
@@ -117,13 +124,8 @@ def asmc_nn_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, di
     # K sw(s) into tau_out, s into diag; then each lane's network on top
     smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
     for lane in range(q.shape[1]):
-        s1, s2, s3 = diag[0, lane], diag[1, lane], diag[2, lane]
         st = state[lane]
-        t1, t2, t3 = network_k(st, n, sc, q, qd, lane, s1, s2, s3)
-        tau_out[0, lane] += t1
-        tau_out[1, lane] += t2
-        tau_out[2, lane] += t3
-        diag[3, lane], diag[4, lane], diag[5, lane] = t1, t2, t3
+        s1, s2, s3 = add_network(st, n, sc, q, qd, lane, tau_out, diag)
         leak = 0.0
         if rob == 1:
             leak = gains[G_SIGMA]

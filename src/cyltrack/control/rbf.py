@@ -267,3 +267,16 @@ def network_k(state, n, sc, q, qd, lane, s1, s2, s3):
     inputs_k(state, n, sc, q, qd, lane, s1, s2, s3)
     features_k(state, n, sc[4])
     return outputs_k(state, n)
+
+
+@njit(cache=True, inline="always")
+def add_network(state, n, sc, q, qd, lane, tau_out, diag):
+    """τ += τ_NN for lane ``lane`` (state row ``state``), with s read from diag[0:3], where the
+    sliding-mode pass left it; τ_NN into diag[3:6]. Returns s."""
+    s1, s2, s3 = diag[0, lane], diag[1, lane], diag[2, lane]
+    t1, t2, t3 = network_k(state, n, sc, q, qd, lane, s1, s2, s3)
+    tau_out[0, lane] += t1
+    tau_out[1, lane] += t2
+    tau_out[2, lane] += t3
+    diag[3, lane], diag[4, lane], diag[5, lane] = t1, t2, t3
+    return s1, s2, s3
