@@ -37,15 +37,18 @@ def main() -> None:
     ap.add_argument("--chunk", type=int, default=500, help="rollouts per chunk")
     ap.add_argument("--controllers", default="asmc-nn,smc")
     ap.add_argument("--scenario", default="physical/sinusoid")
+    ap.add_argument("--vary", default="mass=0.2,inertia=0.2",
+                    help="the --vary spec, e.g. mass=0.2,onset=1:2 on physical/disturbance")
     ap.add_argument("--repeat", type=int, default=1,
                     help="time each sweep R times and keep the fastest (a shared machine)")
     ap.add_argument("--no-dask", action="store_true", help="skip the LocalCluster comparison")
     ap.add_argument("--dask-monitors", action="store_true",
                     help="keep the Dask worker's profiler and memory monitor at their defaults")
     a = ap.parse_args()
-    kw = {"vary": "mass=0.2,inertia=0.2", "seed": 0, "duration": a.duration, "chunk": a.chunk}
+    kw = {"vary": a.vary, "seed": 0, "duration": a.duration, "chunk": a.chunk}
     names = [s.strip() for s in a.controllers.split(",")]
-    print(f"{a.scenario}, {a.n} rollouts x {a.duration} s at 1 kHz, chunk {a.chunk}")
+    print(f"{a.scenario}, {a.n} rollouts x {a.duration} s at 1 kHz, vary {a.vary}, "
+          f"chunk {a.chunk}")
     local: dict[str, tuple[float, pd.DataFrame]] = {}
     for name in names:
         run(a.scenario, 2, controllers=[name], **{**kw, "chunk": 2})  # compile / load cache
