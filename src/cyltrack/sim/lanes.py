@@ -59,9 +59,9 @@ from cyltrack.model.params import (
 
 #: rollouts advanced together. LLVM vectorises a loop of unknown length (a law's loop over its
 #: lanes) 8 wide and 4 deep, 32 per pass with AVX-512, and does a shorter one element by element:
-#: 32 lanes let every law's lane loop and the integration run as vectors (2,000 SMC rollouts of
-#: 10 s through simulate_batch: ~4,600/s in lanes of 8, ~10,600/s in lanes of 32, this 2-core
-#: machine). A group's bank is ~17 KB.
+#: 32 lanes let every law's lane loop and the integration run as vectors (``python
+#: benchmarks/bench_sim.py --batch 2000`` with this set to 8, then 32, on the 2-core machine: SMC
+#: 3,972 and 9,705 rollouts/s, ASMC-NN 689 and 755). A group's bank is ~17 KB.
 LANES = 32
 
 
