@@ -1,21 +1,24 @@
-"""The network's vectorisable exponential and feature layout against plain numpy."""
+"""The network's vectorisable exponential, its features and its update against the plain
+formulas."""
 
 from __future__ import annotations
 
 import math
 
+import mpmath
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cyltrack.control.rbf import (
+    EXP_POLY,
     N_IN,
     PAD,
+    adapt_k,
     centres_view,
     exp_neg,
     features_k,
     nn_state,
-    outputs_k,
     padded,
     rbf_centres,
     weights_view,
@@ -39,32 +42,78 @@ def test_exp_neg_on_a_dense_grid_and_its_ends() -> None:
     assert exp_neg(800.0) == 0.0 and exp_neg(1e300) == 0.0
 
 
-def test_features_and_outputs_equal_the_scalar_formula() -> None:
-    """The vectorised features and outputs (padded to PAD centres, sums reassociated) against
-    the plain formulas, for centre counts below, at and above a multiple of PAD."""
+def test_exp_poly_is_the_chebyshev_interpolant_it_says() -> None:
+    """EXP_POLY recomputed independently: the degree-11 interpolant of exp at the 12 Chebyshev
+    nodes of ±1.0001 ln 2/2, solved at 60 digits, rounded to double, is the stored polynomial to
+    within one ulp per coefficient; and at 60 digits it is within 1e-17 of exp on its interval."""
+    with mpmath.workdps(60):
+        h = mpmath.mpf("1.0001") * mpmath.log(2) / 2
+        nodes = [h * mpmath.cos((2 * k + 1) * mpmath.pi / 24) for k in range(12)]
+        vander = mpmath.matrix([[x**j for j in range(12)] for x in nodes])
+        coef = mpmath.lu_solve(vander, mpmath.matrix([mpmath.exp(x) for x in nodes]))
+        ours = [float(coef[j]) for j in range(12)]
+        grid = [h * (2 * mpmath.mpf(i) / 400 - 1) for i in range(401)]
+        approx_err = max(abs(mpmath.polyval(list(reversed(coef)), x) / mpmath.exp(x) - 1)
+                         for x in grid)
+    assert len(EXP_POLY) == 12
+    for j, (got, want) in enumerate(zip(EXP_POLY, ours, strict=True)):
+        assert abs(got - want) <= np.spacing(abs(want)), j
+    assert approx_err < 1e-17
+
+
+def _lane_state(n: int, lanes: int, seed: int) -> np.ndarray:
+    return np.stack([nn_state(n, seed)] * lanes)
+
+
+def test_features_equal_the_scalar_formula() -> None:
+    """φ from the expanded, vectorised pass against exp(−‖x − c‖²/(2b²)) summed directly, for
+    centre counts below, at and above a multiple of PAD, in a middle lane of a 2-D state."""
     rng = np.random.default_rng(4)
     for n in (1, 7, 8, 50, 53):
-        state = nn_state(n, 2)
         m = padded(n)
         assert m % PAD == 0 and n <= m < n + PAD
+        state = _lane_state(n, 3, 2)
         c = rbf_centres(n, 2)
-        np.testing.assert_array_equal(centres_view(state, n), c.T)
-        x = rng.uniform(-2, 2, N_IN)
-        W = rng.standard_normal((n, 3))
-        weights_view(state, n)[...] = W.T
-        ox = 3 * m + N_IN * m + m
-        state[ox:ox + N_IN] = x
-        b = 1.7
-        features_k(state, m, 0.5 / b**2)
-        phi = np.array([math.exp(-np.sum((x - c[i]) ** 2) / (2 * b**2)) for i in range(n)])
-        stored = state[3 * m + N_IN * m:3 * m + N_IN * m + m]
-        np.testing.assert_allclose(stored[:n], phi, rtol=1e-12, atol=0)
-        assert np.all(stored[n:] == 0.0)  # the padding centres contribute nothing
+        np.testing.assert_array_equal(centres_view(state[1], n), c.T)
+        ophi = 3 * m + N_IN * m + m
+        for b in (0.8, 1.7, 4.0):
+            x = rng.uniform(-2, 2, N_IN)
+            features_k(state, 1, m, 0.5 / b**2, tuple(float(v) for v in x))
+            phi = np.array([math.exp(-math.fsum((x - c[i]) ** 2) / (2 * b**2))
+                            for i in range(n)])
+            stored = state[1, ophi:ophi + m]
+            np.testing.assert_allclose(stored[:n], phi, rtol=1e-12, atol=0)
+            assert np.all(stored[n:] == 0.0)  # the padding centres contribute nothing
+        assert np.all(state[[0, 2], ophi:] == 0.0)  # the other lanes are untouched
+
+
+def test_adapt_equals_the_scalar_update() -> None:
+    """τ_NN with the old W within Higham's bound of the exact sum, W⁺ = aW + bφ to rounding,
+    ‖W⁺‖² to its sum's bound, and the padding weights still 0."""
+    rng = np.random.default_rng(7)
+    u = np.finfo(float).eps / 2
+    for n in (1, 7, 8, 50, 53):
+        m = padded(n)
+        state = _lane_state(n, 2, 3)
+        W = rng.standard_normal((3, n))
+        weights_view(state[0], n)[...] = W
+        ophi = 3 * m + N_IN * m + m
+        phi = rng.uniform(0.0, 1.0, n)
+        state[0, ophi:ophi + n] = phi
+        a = tuple(float(v) for v in rng.uniform(0.5, 1.0, 3))
+        b = tuple(float(v) for v in rng.standard_normal(3))
+        *tau, w2 = adapt_k(state, 0, m, a, b)
         # a sum of n terms in any order is within γ_n Σ|terms| of the exact one, γ_n = nu/(1 − nu)
-        # with u the unit round-off (Higham, Accuracy and Stability of Numerical Algorithms, §4.2)
-        u = np.finfo(float).eps / 2
+        # (Higham, Accuracy and Stability of Numerical Algorithms, 2nd ed., §4.2)
         gamma_n = m * u / (1 - m * u)
+        new = weights_view(state[0], n)
         for j in range(3):
-            terms = W[:, j] * stored[:n]
-            got = outputs_k(state, m)[j]
-            assert abs(got - math.fsum(terms)) <= gamma_n * np.sum(np.abs(terms))
+            terms = W[j] * phi
+            assert abs(tau[j] - math.fsum(terms)) <= gamma_n * np.sum(np.abs(terms))
+            exact = [math.fsum([a[j] * w, b[j] * p]) for w, p in zip(W[j], phi, strict=True)]
+            bound = 2 * u * (np.abs(a[j] * W[j]) + np.abs(b[j] * phi)) + u * np.abs(exact)
+            assert np.all(np.abs(new[j] - exact) <= bound)
+        sq = (new * new).ravel()
+        assert abs(w2 - math.fsum(sq)) <= (gamma_n + 2 * u) * np.sum(sq)
+        assert np.all(state[0, 0:3 * m].reshape(3, m)[:, n:] == 0.0)
+        np.testing.assert_array_equal(state[1], nn_state(n, 3))  # the other lane is untouched

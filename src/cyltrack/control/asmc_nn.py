@@ -62,14 +62,7 @@ from typing import ClassVar
 
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.rbf import (
-    NN_DIAG,
-    add_network,
-    network_scales,
-    nn_state,
-    padded,
-    update_k,
-)
+from cyltrack.control.rbf import NN_DIAG, add_network, network_scales, nn_state, padded
 from cyltrack.control.sliding import SWITCHES
 from cyltrack.control.smc import smc_lanes
 from cyltrack.model.params import ArmParameters
@@ -124,18 +117,17 @@ def asmc_nn_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, di
     # K sw(s) into tau_out, s into diag; then each lane's network on top
     smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
     for lane in range(q.shape[1]):
-        st = state[lane]
-        s1, s2, s3 = add_network(st, n, sc, q, qd, lane, tau_out, diag)
         leak = 0.0
         if rob == 1:
             leak = gains[G_SIGMA]
         elif rob == 2:
+            s1, s2, s3 = diag[0, lane], diag[1, lane], diag[2, lane]
             leak = gains[G_KAPPA] * math.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
-        wn = update_k(st, n, s1, s2, s3, dt, gains, G_GAMMA, leak)
+        wn = add_network(state, lane, n, sc, q, qd, dt, gains, G_GAMMA, leak, tau_out, diag)
         if rob == 3 and wn > gains[G_WMAX]:
             scale = gains[G_WMAX] / wn
             for i in range(3 * n):
-                st[i] *= scale
+                state[lane, i] *= scale
             wn = gains[G_WMAX]
         diag[6, lane] = wn
 

@@ -20,14 +20,7 @@ from typing import ClassVar
 
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.rbf import (
-    NN_DIAG,
-    add_network,
-    network_scales,
-    nn_state,
-    padded,
-    update_k,
-)
+from cyltrack.control.rbf import NN_DIAG, add_network, network_scales, nn_state, padded
 from cyltrack.control.sliding import SWITCHES
 from cyltrack.control.smc_paper import smc_paper_lanes
 from cyltrack.model.params import ArmParameters
@@ -66,9 +59,8 @@ def asmc_nn_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_o
     # the printed SMC part for every lane (smc-paper's own code), then each lane's network on top
     smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
     for lane in range(q.shape[1]):
-        st = state[lane]
-        s1, s2, s3 = add_network(st, n, sc, q, qd, lane, tau_out, diag)
-        diag[6, lane] = update_k(st, n, s1, s2, s3, dt, gains, P_GAMMA, 0.0)
+        diag[6, lane] = add_network(state, lane, n, sc, q, qd, dt, gains, P_GAMMA, 0.0, tau_out,
+                                    diag)
 
 
 class ASMCNNPaper(Controller):

@@ -5,10 +5,11 @@
 x ∈ R⁹ is the normalised (q, q̇, s). Centres are a seeded Latin hypercube on [−1.5, 1.5]⁹ (the
 range J. Liu, *Radial Basis Function Neural Network Control for Mechanical Systems*, 2013, uses per
 input). W is stored output-major, W[i, j] at j n + i, and the centres coordinate-major, c_i[k]
-at k n + i, so that every loop runs over the centres with unit stride and vectorises. The
-network's loops are compiled with reassociation and fused multiply-add allowed (``_FAST``) so that
-LLVM vectorises their sums; the order it picks is fixed in the binary, so results are
-deterministic and the same in a batch as in a single rollout.
+at k n + i, so that every loop runs over the centres with unit stride and vectorises. Per lane
+and period one pass over the centres gives φ (:func:`features_k`) and one over the weights gives
+τ_NN and the updated W (:func:`adapt_k`); they are compiled with reassociation and fused
+multiply-add allowed (``_FAST``) so that LLVM vectorises their sums; the order it picks is fixed in
+the binary, so results are deterministic and the same in a batch as in a single rollout.
 
 φ uses :func:`exp_neg`, an exponential made of multiplications, a polynomial and a power of two
 built from its bits, because the compiler can vectorise it over the centres where it cannot
@@ -69,14 +70,16 @@ def padded(n):
 
 def nn_state(n_centres: float, seed: float) -> FloatArray:
     """A neural law's initial state, W = 0 and seeded centres; with m = padded(n), layout
-    [W (3×m, output-major) | centres (9×m, coordinate-major) | φ (m) | x (9)], the centres
-    n … m−1 at :data:`FAR`."""
+    [W (3×m, output-major) | centres (9×m, coordinate-major) | ‖c_i‖² (m) | φ (m)], the
+    centres n … m−1 at :data:`FAR`. The squared norms are constants of the centres, stored so
+    that ‖x − c_i‖² costs one multiply-add per input (see :func:`features_k`)."""
     n = int(n_centres)
     m = int(padded(n))
-    st = np.zeros(m * 3 + m * N_IN + m + N_IN)
+    st = np.zeros(m * 3 + m * N_IN + 2 * m)
     c = np.full((N_IN, m), FAR)
     c[:, :n] = _centres(n, int(seed)).T
     st[3 * m:3 * m + N_IN * m] = c.ravel()
+    st[3 * m + N_IN * m:3 * m + N_IN * m + m] = np.sum(c * c, axis=0)
     return st
 
 
@@ -126,111 +129,114 @@ _LN2_HI = 6.93147180369123816490e-01
 _LN2_LO = 1.90821492927058770002e-10
 
 
+#: exp(x) ≈ Σ_j EXP_POLY[j] x^j on |x| ≤ ln 2 / 2: the interpolant of degree 11 at the 12
+#: Chebyshev nodes of [−1.0001 ln 2/2, 1.0001 ln 2/2], solved for at 60 digits with mpmath and
+#: rounded to double (tests/test_rbf.py recomputes it). Its own error is below 5e-18 relative, so
+#: what is left is the rounding of its evaluation; Taylor's polynomial needs degree 13 for that
+EXP_POLY = (1.0, 1.0, 0.5000000000000019, 0.1666666666666668, 0.04166666666648795,
+            0.008333333333319589, 0.0013888888952352863, 0.00019841269890076403,
+            2.4801485441561313e-05, 2.755724088722987e-06, 2.763265472252779e-07,
+            2.5110049204818658e-08)
+
+
 @njit(cache=True, inline="always")
 def exp_neg(y):
     """exp(−y) for y ≥ 0, without calling the C library (so a loop of it vectorises).
 
     y = k ln 2 + r with k = round(y / ln 2) and |r| ≤ ln 2 / 2, computed in two parts so r is
-    exact to an ulp; exp(−r) by its Taylor polynomial of degree 13 (remainder < 5e-18 on
-    |r| ≤ 0.35); 2^−k built from its bits, in two halves so that results down to the smallest
-    subnormal come out right. Relative error ~2e-16 where the result is normal; 0 for y ≥ 746,
-    where exp(−y) rounds to 0 in double precision.
+    exact to an ulp; exp(−r) by :data:`EXP_POLY`; 2^−k built from its bits, in two halves so
+    that results down to the smallest subnormal come out right. Relative error ~2e-16 where the
+    result is normal; 0 for y ≥ 746, where exp(−y) rounds to 0 in double precision.
     """
     yc = min(y, 746.0)
     k = int(yc * _LOG2E + 0.5)
     kf = float(k)
     x = (kf * _LN2_HI - yc) + kf * _LN2_LO  # −r
-    p = 1.0 / 6227020800.0
-    p = p * x + 1.0 / 479001600.0
-    p = p * x + 1.0 / 39916800.0
-    p = p * x + 1.0 / 3628800.0
-    p = p * x + 1.0 / 362880.0
-    p = p * x + 1.0 / 40320.0
-    p = p * x + 1.0 / 5040.0
-    p = p * x + 1.0 / 720.0
-    p = p * x + 1.0 / 120.0
-    p = p * x + 1.0 / 24.0
-    p = p * x + 1.0 / 6.0
-    p = p * x + 0.5
-    p = p * x + 1.0
-    p = p * x + 1.0
+    c = EXP_POLY
+    p = c[11]
+    p = p * x + c[10]
+    p = p * x + c[9]
+    p = p * x + c[8]
+    p = p * x + c[7]
+    p = p * x + c[6]
+    p = p * x + c[5]
+    p = p * x + c[4]
+    p = p * x + c[3]
+    p = p * x + c[2]
+    p = p * x + c[1]
+    p = p * x + c[0]
     h = k >> 1
     v = (p * _power_of_two(1023 - h)) * _power_of_two(1023 - (k - h))
     return v if y < 746.0 else 0.0
 
 
-#: the network's loops only may reassociate sums and contract a·b + c into one fused multiply-add:
-#: that is what lets LLVM vectorise the sums over the centres. They are separate compiled
-#: functions (not inlined into the law at numba's level), so these flags reach no other part of a
-#: law; the result is deterministic (the same binary sums in the same order every call, in a single
-#: rollout as in a batch) and agrees with the plain formulas to ~1e-15 relative.
+#: the network's passes only may reassociate sums and contract a·b + c into one fused
+#: multiply-add: that is what lets LLVM vectorise the sums over the centres. They are separate
+#: compiled functions (not inlined into the law at numba's level), so these flags reach no other
+#: part of a law; the result is deterministic (the same binary sums in the same order every
+#: call, in a single rollout as in a batch) and agrees with the plain formulas to ~1e-15
+#: relative.
 _FAST = {"contract", "reassoc"}
 
 
 @njit(cache=True, fastmath=_FAST)
-def features_k(state, n, inv2b2):
-    """φ(x) into the state's φ block, for the state's x and centres (layout of :func:`nn_state`,
-    ``n`` its stored, padded, centre count; so also below).
+def features_k(state, lane, n, inv2b2, x):
+    """φ(x) into the φ block of lane ``lane``'s network (row ``lane`` of ``state``, layout of
+    :func:`nn_state`; ``n`` its stored, padded, centre count; so also below), for the normalised
+    input ``x`` (a 9-tuple).
 
-    Works on offsets into ``state`` rather than slices (array views inside the per-period law
-    cost more than the arithmetic), with the nine inputs held in registers and one unit-stride
-    pass over the centres, which the compiler vectorises whatever n is.
+    The exponent is expanded, ‖x − c_i‖²/(2b²) = (‖x‖² + ‖c_i‖²)/(2b²) + Σ_k (−x_k/b²) c_i[k]:
+    ten multiply-adds per centre instead of nine subtractions and nine multiply-adds. Its
+    rounding error is a few ulps of (‖x‖² + ‖c_i‖²)/(2b²) in absolute terms, which is φ's
+    relative error (about 1e-15 for the default width on the normalised workspace); an exponent
+    rounded below 0 is taken as 0. The pass is apart from the one over the weights so that its
+    constants (the inputs, the polynomial) stay in registers.
     """
     oc = 3 * n
-    ophi = oc + N_IN * n
-    ox = ophi + n
-    x0, x1, x2 = state[ox], state[ox + 1], state[ox + 2]
-    x3, x4, x5 = state[ox + 3], state[ox + 4], state[ox + 5]
-    x6, x7, x8 = state[ox + 6], state[ox + 7], state[ox + 8]
+    ok = oc + N_IN * n
+    ophi = ok + n
+    x0, x1, x2, x3, x4, x5, x6, x7, x8 = x
+    y0 = inv2b2 * (x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3 + x4 * x4 + x5 * x5 + x6 * x6
+                   + x7 * x7 + x8 * x8)
+    g = -2.0 * inv2b2
+    u0, u1, u2, u3, u4, u5 = g * x0, g * x1, g * x2, g * x3, g * x4, g * x5
+    u6, u7, u8 = g * x6, g * x7, g * x8
     for i in range(n):
         c = oc + i
-        d2 = ((x0 - state[c]) ** 2 + (x1 - state[c + n]) ** 2 + (x2 - state[c + 2 * n]) ** 2
-              + (x3 - state[c + 3 * n]) ** 2 + (x4 - state[c + 4 * n]) ** 2
-              + (x5 - state[c + 5 * n]) ** 2 + (x6 - state[c + 6 * n]) ** 2
-              + (x7 - state[c + 7 * n]) ** 2 + (x8 - state[c + 8 * n]) ** 2)
-        state[ophi + i] = exp_neg(d2 * inv2b2)
+        y = (y0 + inv2b2 * state[lane, ok + i] + u0 * state[lane, c]
+             + u1 * state[lane, c + n] + u2 * state[lane, c + 2 * n]
+             + u3 * state[lane, c + 3 * n] + u4 * state[lane, c + 4 * n]
+             + u5 * state[lane, c + 5 * n] + u6 * state[lane, c + 6 * n]
+             + u7 * state[lane, c + 7 * n] + u8 * state[lane, c + 8 * n])
+        state[lane, ophi + i] = exp_neg(max(y, 0.0))
 
 
 @njit(cache=True, fastmath=_FAST)
-def outputs_k(state, n):
-    """(τ_NN_1, τ_NN_2, τ_NN_3), τ_NN_j = Σ_i W[i, j] φ_i, in one pass over the centres."""
-    ophi = 3 * n + N_IN * n
-    t1 = t2 = t3 = 0.0
-    for i in range(n):
-        p = state[ophi + i]
-        t1 += state[i] * p
-        t2 += state[n + i] * p
-        t3 += state[2 * n + i] * p
-    return t1, t2, t3
-
-
-@njit(cache=True, fastmath=_FAST)
-def update_k(state, n, s1, s2, s3, dt, gains, ig, leak):
-    """W ← (W + dt Γ_j φ s_j) / (1 + dt Γ_j leak) per output j (Γ = gains[ig : ig + 3]);
-    returns ‖W‖_F.
-
-    ``leak`` = 0 is the bare gradient law; a leakage (σ or κ‖s‖) is taken implicitly so the
-    discrete update stays stable whatever its size.
-    """
-    ophi = 3 * n + N_IN * n
-    # one division per output, not one per weight
-    dg1, dg2, dg3 = dt * gains[ig], dt * gains[ig + 1], dt * gains[ig + 2]
-    i1, i2, i3 = 1.0 / (1.0 + dg1 * leak), 1.0 / (1.0 + dg2 * leak), 1.0 / (1.0 + dg3 * leak)
-    w2 = _update_row(state, 0, ophi, n, dg1 * s1, i1)
-    w2 += _update_row(state, n, ophi, n, dg2 * s2, i2)
-    w2 += _update_row(state, 2 * n, ophi, n, dg3 * s3, i3)
-    return math.sqrt(w2)
+def adapt_k(state, lane, n, a, b):
+    """τ_NN_j = Σ_i W[i, j] φ_i with the W *before* the update, then W[:, j] ← a_j W[:, j] +
+    b_j φ, for the φ block :func:`features_k` left (``a``, ``b`` 3-tuples). Returns
+    (τ_NN_1, τ_NN_2, τ_NN_3, ‖W‖_F²)."""
+    ophi = 3 * n + N_IN * n + n
+    t1, w2 = _adapt_row(state, lane, 0, ophi, n, a[0], b[0])
+    t2, v = _adapt_row(state, lane, n, ophi, n, a[1], b[1])
+    w2 += v
+    t3, v = _adapt_row(state, lane, 2 * n, ophi, n, a[2], b[2])
+    return t1, t2, t3, w2 + v
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
-def _update_row(state, o, ophi, n, gs, inv):
-    # W[:, j] ← (W[:, j] + gs φ) · inv for the column at state[o : o + n]; returns its Σ W²
+def _adapt_row(state, lane, o, ophi, n, a, b):
+    # one output's column at state[lane, o : o + n]: (Σ W φ, Σ W⁺²) and W ← a W + b φ
+    t = 0.0
     w2 = 0.0
     for i in range(n):
-        w = (state[o + i] + gs * state[ophi + i]) * inv
-        state[o + i] = w
+        p = state[lane, ophi + i]
+        w = state[lane, o + i]
+        t += w * p
+        w = a * w + b * p
+        state[lane, o + i] = w
         w2 += w * w
-    return w2
+    return t, w2
 
 
 @njit(cache=True, inline="always")
@@ -247,36 +253,35 @@ def network_scales(gains, iqc, ib):
 
 
 @njit(cache=True, inline="always")
-def inputs_k(state, n, sc, q, qd, lane, s1, s2, s3):
-    """x = ((q − q_c)/q_s, q̇/q̇_s, s/s_s) of lane ``lane`` (column of q, q̇) into the state's
-    x block (``state`` is that lane's row); ``sc`` from :func:`network_scales`."""
+def inputs(sc, q, qd, lane, s1, s2, s3):
+    """x = ((q − q_c)/q_s, q̇/q̇_s, s/s_s) of lane ``lane`` (column of q, q̇) as a 9-tuple;
+    ``sc`` from :func:`network_scales`."""
     qc, iqs, iqds, iss, _ = sc
-    ox = 3 * n + N_IN * n + n
-    for j in range(3):
-        state[ox + j] = (q[j, lane] - qc[j]) * iqs[j]
-        state[ox + 3 + j] = qd[j, lane] * iqds[j]
-    state[ox + 6] = s1 * iss[0]
-    state[ox + 7] = s2 * iss[1]
-    state[ox + 8] = s3 * iss[2]
+    return ((q[0, lane] - qc[0]) * iqs[0], (q[1, lane] - qc[1]) * iqs[1],
+            (q[2, lane] - qc[2]) * iqs[2], qd[0, lane] * iqds[0], qd[1, lane] * iqds[1],
+            qd[2, lane] * iqds[2], s1 * iss[0], s2 * iss[1], s3 * iss[2])
 
 
 @njit(cache=True, inline="always")
-def network_k(state, n, sc, q, qd, lane, s1, s2, s3):
-    """τ_NN = Wᵀφ(x) for x = normalised (q, q̇, s) of lane ``lane``, whose state row is
-    ``state``: inputs, features and outputs in one call; ``sc`` from :func:`network_scales`."""
-    inputs_k(state, n, sc, q, qd, lane, s1, s2, s3)
-    features_k(state, n, sc[4])
-    return outputs_k(state, n)
+def add_network(state, lane, n, sc, q, qd, dt, gains, ig, leak, tau_out, diag):
+    """τ += τ_NN for lane ``lane``, with s read from diag[0:3], where the sliding-mode pass left
+    it, and τ_NN into diag[3:6]; then W ← (W + dt Γ_j φ s_j) / (1 + dt Γ_j leak) per output j
+    (Γ = gains[ig : ig + 3]). Returns ‖W‖_F after the update.
 
-
-@njit(cache=True, inline="always")
-def add_network(state, n, sc, q, qd, lane, tau_out, diag):
-    """τ += τ_NN for lane ``lane`` (state row ``state``), with s read from diag[0:3], where the
-    sliding-mode pass left it; τ_NN into diag[3:6]. Returns s."""
+    ``leak`` = 0 is the bare gradient law; a leakage (σ or κ‖s‖) is taken implicitly so the
+    discrete update stays stable whatever its size. The update is written a_j W + b_j φ, with
+    a_j = 1/(1 + dt Γ_j leak) and b_j = dt Γ_j s_j a_j: one division per output, not one per
+    weight (:func:`adapt_k` only sees a and b, so reassociation cannot turn the product back into
+    a division per weight).
+    """
     s1, s2, s3 = diag[0, lane], diag[1, lane], diag[2, lane]
-    t1, t2, t3 = network_k(state, n, sc, q, qd, lane, s1, s2, s3)
+    dg1, dg2, dg3 = dt * gains[ig], dt * gains[ig + 1], dt * gains[ig + 2]
+    a1, a2, a3 = 1.0 / (1.0 + dg1 * leak), 1.0 / (1.0 + dg2 * leak), 1.0 / (1.0 + dg3 * leak)
+    features_k(state, lane, n, sc[4], inputs(sc, q, qd, lane, s1, s2, s3))
+    t1, t2, t3, w2 = adapt_k(state, lane, n, (a1, a2, a3),
+                             (dg1 * s1 * a1, dg2 * s2 * a2, dg3 * s3 * a3))
     tau_out[0, lane] += t1
     tau_out[1, lane] += t2
     tau_out[2, lane] += t3
     diag[3, lane], diag[4, lane], diag[5, lane] = t1, t2, t3
-    return s1, s2, s3
+    return math.sqrt(w2)
