@@ -14,6 +14,7 @@ from cyltrack.control.rbf import (
     EXP_POLY,
     N_IN,
     PAD,
+    Y_MAX,
     adapt_k,
     centres_view,
     exp_neg,
@@ -34,12 +35,22 @@ def test_exp_neg_matches_the_library_exponential(y: float) -> None:
 
 
 def test_exp_neg_on_a_dense_grid_and_its_ends() -> None:
-    ys = np.concatenate([np.linspace(0.0, 60.0, 60001), np.linspace(60.0, 745.0, 2001)])
+    ys = np.concatenate([np.linspace(0.0, 60.0, 60001), np.linspace(60.0, Y_MAX, 2001)])
     got = np.array([exp_neg(y) for y in ys])
     rel = np.abs(got - np.exp(-ys)) / np.exp(-ys)
     assert rel.max() < 1e-12
     assert exp_neg(0.0) == 1.0
-    assert exp_neg(800.0) == 0.0 and exp_neg(1e300) == 0.0
+    # beyond Y_MAX, exp_neg is 0 where exp(−y) is below 3.31e-308: the most it drops
+    assert math.exp(-Y_MAX) < 3.31e-308
+    for y in (np.nextafter(Y_MAX, np.inf), 745.0, 800.0, 1e300, math.inf):
+        assert exp_neg(y) == 0.0
+
+
+def test_exp_neg_plain_python_is_the_compiled_function() -> None:
+    """The pure-Python path (``NUMBA_DISABLE_JIT=1``) computes the same bits: its int64 wrap
+    in the exponent field is emulated exactly."""
+    for y in np.concatenate([np.linspace(0.0, 710.0, 7101), [Y_MAX, 1e300]]):
+        assert exp_neg.py_func(float(y)) == exp_neg(float(y))
 
 
 def test_exp_poly_is_the_chebyshev_interpolant_it_says() -> None:

@@ -52,9 +52,11 @@ def _centres(n: int, seed: int) -> FloatArray:
 
 
 #: the network is stored with its centre count rounded up to a multiple of this: LLVM vectorises
-#: a loop over the centres 8 wide (AVX-512; 4 with AVX2) and does what is left one centre at a
-#: time, which cost as much as the vector part at n = 50
-PAD = 8
+#: a loop over the centres 8 wide (512-bit vectors, :func:`_wide_vectors`; 4 with AVX2) and
+#: interleaves 4 vectors, 32 centres an iteration, and does what is left in a slower epilogue: on
+#: this project's benchmark machine the feature pass took 84 ns a lane at 64 stored centres and
+#: 100 ns at 56 (and the weight pass 37 against 41–49 ns), so 50 centres are stored as 64
+PAD = 32
 
 #: where the padding centres sit, in every input: ‖x − c‖²/(2b²) is beyond exp_neg's cap for any
 #: input the normalisation yields, so their φ is exactly 0, their weights stay 0, and neither τ_NN
@@ -97,14 +99,19 @@ def centres_view(state: FloatArray, n_centres: float) -> FloatArray:
     return state[3 * m:3 * m + N_IN * m].reshape(N_IN, m)[:, :n]
 
 
-def _power_of_two(e: int) -> float:
-    """2^(e − 1023) for 1 ≤ e ≤ 2046: the double whose exponent field is e (mantissa 0)."""
-    return float(struct.unpack("<d", struct.pack("<q", e << 52))[0])
+def _as_double(bits: int) -> float:
+    """The float64 whose bits are ``bits`` modulo 2^64, as int64 arithmetic wraps (compiled:
+    one register move)."""
+    return float(struct.unpack("<d", struct.pack("<Q", bits % (1 << 64)))[0])
+
+
+def _as_bits(x: float) -> int:
+    """The int64 with the bits of the float64 ``x`` (compiled: one register move)."""
+    return int(struct.unpack("<q", struct.pack("<d", x))[0])
 
 
 @intrinsic
-def _bits_as_double(typingctx, bits):
-    # reinterpret an int64 as the float64 with the same bits: one register move, vectorisable
+def _bitcast_to_double(typingctx, bits):
     if not isinstance(bits, types.Integer):
         return None
 
@@ -114,12 +121,25 @@ def _bits_as_double(typingctx, bits):
     return types.float64(types.int64), codegen
 
 
-@overload(_power_of_two)
-def _power_of_two_compiled(e):
-    def impl(e):
-        return _bits_as_double(e << 52)
+@intrinsic
+def _bitcast_to_int(typingctx, x):
+    if not isinstance(x, types.Float):
+        return None
 
-    return impl
+    def codegen(context, builder, sig, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return types.int64(types.float64), codegen
+
+
+@overload(_as_double)
+def _as_double_compiled(bits):
+    return lambda bits: _bitcast_to_double(bits)
+
+
+@overload(_as_bits)
+def _as_bits_compiled(x):
+    return lambda x: _bitcast_to_int(x)
 
 
 # Cody–Waite: ln 2 = LN2_HI + LN2_LO with LN2_HI's low 32 mantissa bits zero, so k·LN2_HI is
@@ -127,6 +147,13 @@ def _power_of_two_compiled(e):
 _LOG2E = 1.4426950408889634
 _LN2_HI = 6.93147180369123816490e-01
 _LN2_LO = 1.90821492927058770002e-10
+#: 1.5·2^52: adding it to 0 ≤ v < 2^51 leaves round(v) in the low mantissa bits, so that the
+#: rounding, its value as a double and its place in an exponent field cost one addition, one
+#: subtraction and one shift (no conversions between doubles and integers)
+_SHIFTER = 6755399441055744.0
+#: the largest y for which exp_neg gives exp(−y); beyond, exp(−y) < 3.3e-308 and it gives 0
+Y_MAX = 708.0
+_ONE_BITS = 1023 << 52
 
 
 #: exp(x) ≈ Σ_j EXP_POLY[j] x^j on |x| ≤ ln 2 / 2: the interpolant of degree 11 at the 12
@@ -144,13 +171,14 @@ def exp_neg(y):
     """exp(−y) for y ≥ 0, without calling the C library (so a loop of it vectorises).
 
     y = k ln 2 + r with k = round(y / ln 2) and |r| ≤ ln 2 / 2, computed in two parts so r is
-    exact to an ulp; exp(−r) by :data:`EXP_POLY`; 2^−k built from its bits, in two halves so
-    that results down to the smallest subnormal come out right. Relative error ~2e-16 where the
-    result is normal; 0 for y ≥ 746, where exp(−y) rounds to 0 in double precision.
+    exact to an ulp; exp(−r) by :data:`EXP_POLY`; 2^−k built in the exponent field. Relative
+    error ~2e-16 for y ≤ :data:`Y_MAX`, where the result is at least 3.3e-308 (a normal
+    double); 0 beyond, where exp(−y) is below that (in double precision it is a subnormal, or 0
+    for y ≥ 746): the network's features lose nothing a sum with other terms could show.
     """
-    yc = min(y, 746.0)
-    k = int(yc * _LOG2E + 0.5)
-    kf = float(k)
+    yc = min(y, Y_MAX)
+    t = yc * _LOG2E + _SHIFTER
+    kf = t - _SHIFTER  # k, exactly
     x = (kf * _LN2_HI - yc) + kf * _LN2_LO  # −r
     c = EXP_POLY
     p = c[11]
@@ -165,9 +193,34 @@ def exp_neg(y):
     p = p * x + c[2]
     p = p * x + c[1]
     p = p * x + c[0]
-    h = k >> 1
-    v = (p * _power_of_two(1023 - h)) * _power_of_two(1023 - (k - h))
-    return v if y < 746.0 else 0.0
+    # t's bits are those of the shifter plus k, and the shifter's low 12 bits are 0: shifted
+    # into the exponent field they give k << 52, so 2^−k is (1023 − k) << 52 (k ≤ 1022)
+    v = p * _as_double(_ONE_BITS - (_as_bits(t) << 52))
+    return v if y <= Y_MAX else 0.0
+
+
+#: the function attribute :func:`_wide_vectors` gives the network's passes: LLVM's tuning for
+#: many AVX-512 CPUs (Intel's, as this project's benchmark machine reports itself) prefers 256-bit
+#: vectors for fear of clock throttling; on this machine the feature pass at 512 bits took 90 ns
+#: a lane against 125 ns at 256 (/tmp harness, n = 56; benchmarks/bench_law.py shows the law).
+#: Where the CPU has no 512-bit vectors the vectoriser uses the widest it has.
+PREFER_VECTOR_WIDTH = '"prefer-vector-width"="512"'
+
+
+@intrinsic
+def _wide_vectors(typingctx):
+    # marks the function being compiled (the caller) with PREFER_VECTOR_WIDTH and noinline;
+    # llvmlite's FunctionAttributes admits only keyword attributes through add(), but it is a set
+    # whose members are written verbatim into the definition, where LLVM reads key="value" pairs
+    def codegen(context, builder, sig, args):
+        attrs = builder.function.attributes
+        if isinstance(attrs, set):
+            set.add(attrs, PREFER_VECTOR_WIDTH)
+            # inlined into a law, the loop would be vectorised under the law's attributes
+            attrs.add("noinline")
+        return context.get_dummy_value()
+
+    return types.none(), codegen
 
 
 #: the network's passes only may reassociate sums and contract a·b + c into one fused
@@ -192,6 +245,7 @@ def features_k(state, lane, n, inv2b2, x):
     rounded below 0 is taken as 0. The pass is apart from the one over the weights so that its
     constants (the inputs, the polynomial) stay in registers.
     """
+    _wide_vectors()
     oc = 3 * n
     ok = oc + N_IN * n
     ophi = ok + n
@@ -216,6 +270,7 @@ def adapt_k(state, lane, n, a, b):
     """τ_NN_j = Σ_i W[i, j] φ_i with the W *before* the update, then W[:, j] ← a_j W[:, j] +
     b_j φ, for the φ block :func:`features_k` left (``a``, ``b`` 3-tuples). Returns
     (τ_NN_1, τ_NN_2, τ_NN_3, ‖W‖_F²)."""
+    _wide_vectors()
     ophi = 3 * n + N_IN * n + n
     t1, w2 = _adapt_row(state, lane, 0, ophi, n, a[0], b[0])
     t2, v = _adapt_row(state, lane, n, ophi, n, a[1], b[1])
