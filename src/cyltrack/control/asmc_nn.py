@@ -62,7 +62,7 @@ from typing import ClassVar
 
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.rbf import NN_DIAG, add_network, network_scales, nn_state, padded
+from cyltrack.control.rbf import NN_DIAG, network_lanes, network_scales, nn_state, padded
 from cyltrack.control.sliding import SWITCHES
 from cyltrack.control.smc import smc_lanes
 from cyltrack.model.params import ArmParameters
@@ -116,21 +116,17 @@ def asmc_nn_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, di
     # the SMC part for every lane (the same code as smc, vectorised across lanes): τ_m + K_D s +
     # K sw(s) into tau_out, s into diag; then each lane's network on top
     smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
-    for lane in range(q.shape[1]):
-        leak = 0.0
-        if rob == 1:
-            leak = gains[G_SIGMA]
-        elif rob == 2:
-            s1, s2, s3 = diag[0, lane], diag[1, lane], diag[2, lane]
-            leak = gains[G_KAPPA] * math.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
-        wn = add_network(state, lane, n, sc, q, qd, dt, gains, G_GAMMA, leak, tau_out, diag)
-        if rob == 3 and wn > gains[G_WMAX]:
-            scale = gains[G_WMAX] / wn
-            for i in range(3 * n):
-                state[lane, i] *= scale
-            wn = gains[G_WMAX]
-        diag[6, lane] = wn
-
+    sigma = gains[G_SIGMA] if rob == 1 else 0.0
+    kappa = gains[G_KAPPA] if rob == 2 else 0.0
+    network_lanes(state, n, sc, q, qd, dt, gains, G_GAMMA, sigma, kappa, tau_out, diag)
+    if rob == 3:
+        w_max = gains[G_WMAX]
+        for lane in range(q.shape[1]):
+            if diag[6, lane] > w_max:
+                scale = w_max / diag[6, lane]
+                for i in range(3 * n):
+                    state[lane, i] *= scale
+                diag[6, lane] = w_max
 
 class ASMCNN(Controller):
     """The paper's ASMC-NN, corrected (see the module docstring)."""

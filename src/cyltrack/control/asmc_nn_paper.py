@@ -20,7 +20,7 @@ from typing import ClassVar
 
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.rbf import NN_DIAG, add_network, network_scales, nn_state, padded
+from cyltrack.control.rbf import NN_DIAG, network_lanes, network_scales, nn_state, padded
 from cyltrack.control.sliding import SWITCHES
 from cyltrack.control.smc_paper import smc_paper_lanes
 from cyltrack.model.params import ArmParameters
@@ -58,9 +58,7 @@ def asmc_nn_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_o
     sc = network_scales(gains, P_QC, P_B)
     # the printed SMC part for every lane (smc-paper's own code), then each lane's network on top
     smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
-    for lane in range(q.shape[1]):
-        diag[6, lane] = add_network(state, lane, n, sc, q, qd, dt, gains, P_GAMMA, 0.0, tau_out,
-                                    diag)
+    network_lanes(state, n, sc, q, qd, dt, gains, P_GAMMA, 0.0, 0.0, tau_out, diag)
 
 
 class ASMCNNPaper(Controller):

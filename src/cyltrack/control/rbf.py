@@ -5,11 +5,13 @@
 x ∈ R⁹ is the normalised (q, q̇, s). Centres are a seeded Latin hypercube on [−1.5, 1.5]⁹ (the
 range J. Liu, *Radial Basis Function Neural Network Control for Mechanical Systems*, 2013, uses per
 input). W is stored output-major, W[i, j] at j n + i, and the centres coordinate-major, c_i[k]
-at k n + i, so that every loop runs over the centres with unit stride and vectorises. Per lane
-and period one pass over the centres gives φ (:func:`features_k`) and one over the weights gives
-τ_NN and the updated W (:func:`adapt_k`); they are compiled with reassociation and fused
-multiply-add allowed (``_FAST``) so that LLVM vectorises their sums; the order it picks is fixed in
-the binary, so results are deterministic and the same in a batch as in a single rollout.
+at k n + i, so that every loop runs over the centres with unit stride and vectorises. Per period
+:func:`network_lanes` forms every lane's inputs in one pass over the lanes; then per lane one pass
+over the centres gives φ (:func:`features_k`) and one over the weights gives τ_NN and the updated
+W (:func:`adapt_k`). These two are compiled with reassociation and fused multiply-add allowed
+(``_FAST``) so that LLVM vectorises their sums, and with 512-bit vectors where the CPU has them;
+the order it picks is fixed in the binary, so results are deterministic and the same in a batch
+as in a single rollout.
 
 φ uses :func:`exp_neg`, an exponential made of multiplications, a polynomial and a power of two
 built from its bits, because the compiler can vectorise it over the centres where it cannot
@@ -307,36 +309,55 @@ def network_scales(gains, iqc, ib):
             0.5 / (g[ib] * g[ib]))
 
 
-@njit(cache=True, inline="always")
-def inputs(sc, q, qd, lane, s1, s2, s3):
-    """x = ((q − q_c)/q_s, q̇/q̇_s, s/s_s) of lane ``lane`` (column of q, q̇) as a 9-tuple;
-    ``sc`` from :func:`network_scales`."""
-    qc, iqs, iqds, iss, _ = sc
-    return ((q[0, lane] - qc[0]) * iqs[0], (q[1, lane] - qc[1]) * iqs[1],
-            (q[2, lane] - qc[2]) * iqs[2], qd[0, lane] * iqds[0], qd[1, lane] * iqds[1],
-            qd[2, lane] * iqds[2], s1 * iss[0], s2 * iss[1], s3 * iss[2])
+#: rows of network_lanes' scratch: the inputs x (9), then a (3) and b (3) of adapt_k
+_NX = N_IN + 6
 
 
-@njit(cache=True, inline="always")
-def add_network(state, lane, n, sc, q, qd, dt, gains, ig, leak, tau_out, diag):
-    """τ += τ_NN for lane ``lane``, with s read from diag[0:3], where the sliding-mode pass left
-    it, and τ_NN into diag[3:6]; then W ← (W + dt Γ_j φ s_j) / (1 + dt Γ_j leak) per output j
-    (Γ = gains[ig : ig + 3]). Returns ‖W‖_F after the update.
+@njit(cache=True, error_model="numpy")
+def network_lanes(state, n, sc, q, qd, dt, gains, ig, sigma, kappa, tau_out, diag):
+    """τ += τ_NN for every lane, with s read from diag[0:3], where the sliding-mode pass left
+    it; τ_NN into diag[3:6] and ‖W‖_F after the update into diag[6]. The update, per output j
+    (Γ = gains[ig : ig + 3]), is
 
-    ``leak`` = 0 is the bare gradient law; a leakage (σ or κ‖s‖) is taken implicitly so the
-    discrete update stays stable whatever its size. The update is written a_j W + b_j φ, with
-    a_j = 1/(1 + dt Γ_j leak) and b_j = dt Γ_j s_j a_j: one division per output, not one per
-    weight (:func:`adapt_k` only sees a and b, so reassociation cannot turn the product back into
-    a division per weight).
+        W⁺ = (W + dt Γ_j φ s_j) / (1 + dt Γ_j ℓ),   ℓ = σ + κ ‖s‖
+
+    ``sigma`` = ``kappa`` = 0 is the bare gradient law; σ > 0 the σ-modification, κ > 0 the
+    e-modification. The leakage is taken implicitly so the discrete update stays stable whatever
+    its size. It is written a_j W + b_j φ, with a_j = 1/(1 + dt Γ_j ℓ) and b_j = dt Γ_j s_j a_j:
+    one division per output, not one per weight (:func:`adapt_k` only sees a and b, so
+    reassociation cannot turn the product back into a division per weight).
+
+    The inputs x = ((q − q_c)/q_s, q̇/q̇_s, s/s_s) (``sc`` from :func:`network_scales`), a and
+    b are one pass over the lanes first, which vectorises; then each lane's two passes over the
+    centres (:func:`features_k`, :func:`adapt_k`).
     """
-    s1, s2, s3 = diag[0, lane], diag[1, lane], diag[2, lane]
+    L = q.shape[1]
+    X = np.empty((_NX, L))
+    qc, iqs, iqds, iss, inv2b2 = sc
     dg1, dg2, dg3 = dt * gains[ig], dt * gains[ig + 1], dt * gains[ig + 2]
-    a1, a2, a3 = 1.0 / (1.0 + dg1 * leak), 1.0 / (1.0 + dg2 * leak), 1.0 / (1.0 + dg3 * leak)
-    features_k(state, lane, n, sc[4], inputs(sc, q, qd, lane, s1, s2, s3))
-    t1, t2, t3, w2 = adapt_k(state, lane, n, (a1, a2, a3),
-                             (dg1 * s1 * a1, dg2 * s2 * a2, dg3 * s3 * a3))
-    tau_out[0, lane] += t1
-    tau_out[1, lane] += t2
-    tau_out[2, lane] += t3
-    diag[3, lane], diag[4, lane], diag[5, lane] = t1, t2, t3
-    return math.sqrt(w2)
+    for lane in range(L):
+        s1, s2, s3 = diag[0, lane], diag[1, lane], diag[2, lane]
+        X[0, lane] = (q[0, lane] - qc[0]) * iqs[0]
+        X[1, lane] = (q[1, lane] - qc[1]) * iqs[1]
+        X[2, lane] = (q[2, lane] - qc[2]) * iqs[2]
+        X[3, lane] = qd[0, lane] * iqds[0]
+        X[4, lane] = qd[1, lane] * iqds[1]
+        X[5, lane] = qd[2, lane] * iqds[2]
+        X[6, lane] = s1 * iss[0]
+        X[7, lane] = s2 * iss[1]
+        X[8, lane] = s3 * iss[2]
+        leak = sigma + kappa * math.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
+        a1, a2, a3 = 1.0 / (1.0 + dg1 * leak), 1.0 / (1.0 + dg2 * leak), 1.0 / (1.0 + dg3 * leak)
+        X[9, lane], X[10, lane], X[11, lane] = a1, a2, a3
+        X[12, lane], X[13, lane], X[14, lane] = dg1 * s1 * a1, dg2 * s2 * a2, dg3 * s3 * a3
+    for lane in range(L):
+        x = (X[0, lane], X[1, lane], X[2, lane], X[3, lane], X[4, lane], X[5, lane], X[6, lane],
+             X[7, lane], X[8, lane])
+        features_k(state, lane, n, inv2b2, x)
+        t1, t2, t3, w2 = adapt_k(state, lane, n, (X[9, lane], X[10, lane], X[11, lane]),
+                                 (X[12, lane], X[13, lane], X[14, lane]))
+        tau_out[0, lane] += t1
+        tau_out[1, lane] += t2
+        tau_out[2, lane] += t3
+        diag[3, lane], diag[4, lane], diag[5, lane] = t1, t2, t3
+        diag[6, lane] = math.sqrt(w2)
