@@ -27,7 +27,7 @@ from cyltrack.control.rbf import (
 
 
 @settings(max_examples=300, deadline=None)
-@given(y=st.floats(0.0, 1e6))
+@given(y=st.floats(-708.0, 1e6))
 def test_exp_neg_matches_the_library_exponential(y: float) -> None:
     ref = math.exp(-y)
     got = exp_neg(y)
@@ -35,7 +35,8 @@ def test_exp_neg_matches_the_library_exponential(y: float) -> None:
 
 
 def test_exp_neg_on_a_dense_grid_and_its_ends() -> None:
-    ys = np.concatenate([np.linspace(0.0, 60.0, 60001), np.linspace(60.0, Y_MAX, 2001)])
+    ys = np.concatenate([np.linspace(-708.0, 0.0, 7081), np.linspace(0.0, 60.0, 60001),
+                         np.linspace(60.0, Y_MAX, 2001)])
     got = np.array([exp_neg(y) for y in ys])
     rel = np.abs(got - np.exp(-ys)) / np.exp(-ys)
     assert rel.max() < 1e-12
@@ -49,7 +50,7 @@ def test_exp_neg_on_a_dense_grid_and_its_ends() -> None:
 def test_exp_neg_plain_python_is_the_compiled_function() -> None:
     """The pure-Python path (``NUMBA_DISABLE_JIT=1``) computes the same bits: its int64 wrap
     in the exponent field is emulated exactly."""
-    for y in np.concatenate([np.linspace(0.0, 710.0, 7101), [Y_MAX, 1e300]]):
+    for y in np.concatenate([np.linspace(-708.0, 710.0, 14181), [Y_MAX, 1e300]]):
         assert exp_neg.py_func(float(y)) == exp_neg(float(y))
 
 

@@ -170,7 +170,7 @@ EXP_POLY = (1.0, 1.0, 0.5000000000000019, 0.1666666666666668, 0.0416666666664879
 
 @njit(cache=True, inline="always")
 def exp_neg(y):
-    """exp(−y) for y ≥ 0, without calling the C library (so a loop of it vectorises).
+    """exp(−y) for −708 ≤ y, without calling the C library (so a loop of it vectorises).
 
     y = k ln 2 + r with k = round(y / ln 2) and |r| ≤ ln 2 / 2, computed in two parts so r is
     exact to an ulp; exp(−r) by :data:`EXP_POLY`; 2^−k built in the exponent field. Relative
@@ -244,8 +244,9 @@ def features_k(state, lane, n, inv2b2, x):
     ten multiply-adds per centre instead of nine subtractions and nine multiply-adds. Its
     rounding error is a few ulps of (‖x‖² + ‖c_i‖²)/(2b²) in absolute terms, which is φ's
     relative error (about 1e-15 for the default width on the normalised workspace); an exponent
-    rounded below 0 is taken as 0. The pass is apart from the one over the weights so that its
-    constants (the inputs, the polynomial) stay in registers.
+    rounded below 0 gives φ a little above 1, as exp_neg is right for y < 0 too. The pass is
+    apart from the one over the weights so that its constants (the inputs, the polynomial) stay
+    in registers.
     """
     _wide_vectors()
     oc = 3 * n
@@ -264,36 +265,37 @@ def features_k(state, lane, n, inv2b2, x):
              + u3 * state[lane, c + 3 * n] + u4 * state[lane, c + 4 * n]
              + u5 * state[lane, c + 5 * n] + u6 * state[lane, c + 6 * n]
              + u7 * state[lane, c + 7 * n] + u8 * state[lane, c + 8 * n])
-        state[lane, ophi + i] = exp_neg(max(y, 0.0))
+        state[lane, ophi + i] = exp_neg(y)
 
 
 @njit(cache=True, fastmath=_FAST)
 def adapt_k(state, lane, n, a, b):
     """τ_NN_j = Σ_i W[i, j] φ_i with the W *before* the update, then W[:, j] ← a_j W[:, j] +
     b_j φ, for the φ block :func:`features_k` left (``a``, ``b`` 3-tuples). Returns
-    (τ_NN_1, τ_NN_2, τ_NN_3, ‖W‖_F²)."""
+    (τ_NN_1, τ_NN_2, τ_NN_3, ‖W‖_F²). One pass does the three outputs, so φ_i is loaded once."""
     _wide_vectors()
     ophi = 3 * n + N_IN * n + n
-    t1, w2 = _adapt_row(state, lane, 0, ophi, n, a[0], b[0])
-    t2, v = _adapt_row(state, lane, n, ophi, n, a[1], b[1])
-    w2 += v
-    t3, v = _adapt_row(state, lane, 2 * n, ophi, n, a[2], b[2])
-    return t1, t2, t3, w2 + v
-
-
-@njit(cache=True, inline="always", fastmath=_FAST)
-def _adapt_row(state, lane, o, ophi, n, a, b):
-    # one output's column at state[lane, o : o + n]: (Σ W φ, Σ W⁺²) and W ← a W + b φ
-    t = 0.0
-    w2 = 0.0
+    a1, a2, a3 = a
+    b1, b2, b3 = b
+    t1 = t2 = t3 = w2 = 0.0
     for i in range(n):
         p = state[lane, ophi + i]
-        w = state[lane, o + i]
-        t += w * p
-        w = a * w + b * p
-        state[lane, o + i] = w
+        w = state[lane, i]
+        t1 += w * p
+        w = a1 * w + b1 * p
+        state[lane, i] = w
         w2 += w * w
-    return t, w2
+        w = state[lane, n + i]
+        t2 += w * p
+        w = a2 * w + b2 * p
+        state[lane, n + i] = w
+        w2 += w * w
+        w = state[lane, 2 * n + i]
+        t3 += w * p
+        w = a3 * w + b3 * p
+        state[lane, 2 * n + i] = w
+        w2 += w * w
+    return t1, t2, t3, w2
 
 
 @njit(cache=True, inline="always")
