@@ -27,7 +27,7 @@ from cyltrack.control.rbf import rbf_centres
 from cyltrack.reference import Sinusoid
 from cyltrack.sim.batch import BATCH_METRICS, core_metrics
 from cyltrack.sim.kernel import rollout_core
-from cyltrack.sim.lanes import LANES
+from cyltrack.sim.lanes import LANES, aligned_rows
 from cyltrack.sim.simulate import prepare, run_prepared
 
 REF = Sinusoid(amplitude=(math.pi / 6, 0.15, 0.15), frequency=1.0, offset=(0, 0.375, 0.6))
@@ -84,7 +84,8 @@ def plain_prange(law, P, p_model, gains, state0, dt, substeps, Qd, Qdd, Qddd, D,
         cmd = np.empty((n1, 3))
         diag = np.empty((n1, nd))
         status = np.zeros(4, dtype=np.int64)
-        state = state0.reshape(1, -1).copy()
+        state = aligned_rows(1, state0.shape[0])  # as the lane engine's, on a cache line
+        state[0, :] = state0
         rollout_core(law, P[i], p_model, gains, state, dt, substeps, Qd, Qdd, Qddd, D, none,
                      none, tau_limit, delay, q0, qd0, bounds, q, qd, tau, cmd, diag, status)
         core_metrics(dt, 0, q, Qd, tau, out[i])

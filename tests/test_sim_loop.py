@@ -42,6 +42,7 @@ from cyltrack.sim import (
     Step,
     simulate,
 )
+from cyltrack.sim.lanes import CACHE_LINE, aligned_rows
 from cyltrack.sim.simulate import prepare, run_prepared
 
 ARRAYS = ("t", "q", "qd", "q_d", "qd_d", "qdd_d", "tau", "tau_cmd", "d")
@@ -259,26 +260,40 @@ def test_law_called_once_per_period_at_grid_times(substeps: int) -> None:
     np.testing.assert_allclose(res.tau_cmd[:n, 2], expected, rtol=0, atol=1e-14)
 
 
-def test_law_state_persists_and_counts_calls() -> None:
-    """The law's state array records exactly n calls at k·dt (run through ``prepare``)."""
+def test_law_state_persists_and_counts_calls(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The law's state array records exactly n calls at k·dt (run through ``prepare``), and it
+    starts on a cache line."""
     n, dt = 40, 0.005
     ctrl = Clock()
     plant = _free_joint3_plant()
     prep = prepare(plant, ctrl, Constant((0.0, 0.4, 0.6)), n * dt, dt_control=dt)
-    # run_prepared builds the state from initial_state; wrap it to keep a handle on it
+    # run_prepared copies initial_state into an array of aligned_rows: keep a handle on that
     seen: list[np.ndarray] = []
 
-    class Spy(Clock):
-        def initial_state(self, model: ct.ArmParameters, dt: float) -> np.ndarray:
-            s = super().initial_state(model, dt)
-            seen.append(s)
-            return s
+    def spy(rows: int, cols: int) -> np.ndarray:
+        a = aligned_rows(rows, cols)
+        seen.append(a)
+        return a
 
-    run_prepared(plant, Spy(), plant, prep)
-    state = seen[0]
-    assert state[0] == n
-    np.testing.assert_array_equal(state[1:n + 1], np.arange(n) * dt)
-    assert np.all(state[n + 1:] == 0.0)
+    # cyltrack.sim.simulate is the function there; the module is in sys.modules
+    monkeypatch.setattr(sys.modules["cyltrack.sim.simulate"], "aligned_rows", spy)
+    run_prepared(plant, ctrl, plant, prep)
+    (state,) = seen
+    assert state.shape == (1, ctrl.initial_state(plant.params, dt).shape[0])
+    assert state.ctypes.data % CACHE_LINE == 0
+    assert state[0, 0] == n
+    np.testing.assert_array_equal(state[0, 1:n + 1], np.arange(n) * dt)
+    assert np.all(state[0, n + 1:] == 0.0)
+
+
+@pytest.mark.parametrize("rows, cols", [(1, 1), (1, 7), (32, 896), (3, 13)])
+def test_aligned_rows_start_on_a_cache_line(rows: int, cols: int) -> None:
+    for _ in range(8):  # allocations land on varying offsets; every one is realigned
+        a = aligned_rows(rows, cols)
+        assert a.shape == (rows, cols) and a.flags.c_contiguous
+        assert a.ctypes.data % CACHE_LINE == 0
+        if cols % 8 == 0:
+            assert all(a[r].ctypes.data % CACHE_LINE == 0 for r in range(rows))
 
 
 def test_zoh_torque_is_held_constant_over_each_period() -> None:

@@ -65,6 +65,25 @@ from cyltrack.model.params import (
 LANES = 32
 
 
+#: bytes of a cache line: :func:`aligned_rows` starts a law's state on one
+CACHE_LINE = 64
+
+
+@njit(cache=True)
+def aligned_rows(rows, cols):
+    """An uninitialised (rows, cols) C-contiguous float64 array whose data starts on a
+    :data:`CACHE_LINE` boundary (and so does every row when cols is a multiple of 8).
+
+    For a law's state: a 512-bit vector load that straddles two cache lines costs about two, and
+    numpy and numba align arrays to 16 or 32 bytes only, so a network's passes over its centres
+    ran 10-15 % slower on half the allocations (/tmp harness on the 2-core machine: features and
+    update, 50 centres, 122 ns a lane aligned, 144 ns 32 bytes off).
+    """
+    buf = np.empty(rows * cols + CACHE_LINE // 8)
+    k = ((-buf.ctypes.data) % CACHE_LINE) // 8
+    return buf[k:k + rows * cols].reshape((rows, cols))
+
+
 #: rows of a lane bank ``S`` (NROWS, LANES), flattened row-major: plant parameters (the ``P_*``
 #: layout), then the state θ1, q2, q3, θ̇1, q̇2, q̇3, then the held input u1, u2, u3 (applied
 #: torque plus disturbance), then the applied torque τ1, τ2, τ3 (what the metrics see), then
@@ -373,7 +392,7 @@ def rollout_lanes(law, P, first, count, p_model, gains, state0, dt, substeps, Qd
     alive = np.zeros(LANES, dtype=np.bool_)
     flag = np.zeros(LANES, dtype=np.bool_)
     ns = state0.shape[0]
-    state = np.empty((LANES, ns))
+    state = aligned_rows(LANES, ns)
     diag = np.zeros((nd, LANES))
     buf = np.zeros((delay + 1, 3, LANES))
     qm = np.empty((3, LANES))

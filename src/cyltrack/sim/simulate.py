@@ -17,6 +17,7 @@ from cyltrack.control.base import Controller
 from cyltrack.model.arm import CylindricalArm
 from cyltrack.sim.disturbance import Disturbance, MeasurementNoise, sample_disturbances
 from cyltrack.sim.kernel import REASONS, rollout_k
+from cyltrack.sim.lanes import aligned_rows
 from cyltrack.sim.result import Divergence, DivergenceError, Result
 from cyltrack.validation import FloatArray
 
@@ -196,9 +197,10 @@ def run_prepared(plant: CylindricalArm, controller: Controller, nominal: Cylindr
     nd = len(controller.diag_names)
     diag = np.empty((n1, nd))
     status = np.zeros(4, dtype=np.int64)
-    # one lane: the law's state is (1, n_s)
-    state = np.ascontiguousarray(controller.initial_state(nominal.params, prep.dt),
-                                 dtype=np.float64).reshape(1, -1)
+    # one lane: the law's state is (1, n_s), on a cache line as in a batch
+    state0 = np.asarray(controller.initial_state(nominal.params, prep.dt), dtype=np.float64)
+    state = aligned_rows(1, state0.shape[0])
+    state[0] = state0
     rollout_k(controller.law, plant.pack().copy(), nominal.pack().copy(),  # type: ignore[call-arg]
               controller.gains.pack(), state,
               prep.dt, prep.substeps, prep.Qd, prep.Qdd, prep.Qddd, prep.D, prep.Nq, prep.Nqd,
