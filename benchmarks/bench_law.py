@@ -9,7 +9,8 @@ compiled loop, on a fixed state near the physical workspace, ``--periods`` times
 
 Printed: ns per lane per call for both and their ratio. Then the exponential the RBF network
 uses, ``exp_neg``, against numpy's ``exp``: the largest relative error on [0, 700] and the time
-of a vectorised pass over 56 values (the stored centre count of the default network) against a
+of a vectorised pass over ``padded(50)`` = 64 values (the stored centre count of the default
+network; 256-bit vectors, LLVM's choice for a plain loop on this machine) against a
 loop calling the C library's ``exp``. Ratios are what to compare across machines.
 """
 
@@ -24,8 +25,8 @@ from numba import njit, types
 
 import cyltrack as ct
 from cyltrack.control.abi import LAW_TYPE
-from cyltrack.control.rbf import exp_neg
-from cyltrack.sim.lanes import LANES
+from cyltrack.control.rbf import exp_neg, padded
+from cyltrack.sim.lanes import LANES, aligned_rows
 
 _V = types.float64[::1]
 
@@ -41,7 +42,7 @@ def _calls(law, lanes, periods, gains, model, state0):  # type: ignore[no-untype
     qdd_d = np.zeros(3)
     tau = np.zeros((3, lanes))
     diag = np.zeros((8, lanes))
-    state = np.empty((lanes, state0.shape[0]))
+    state = aligned_rows(lanes, state0.shape[0])  # as the batch engine allocates it
     for lane in range(lanes):
         state[lane, :] = state0
     acc = 0.0
@@ -95,15 +96,16 @@ def main() -> None:
     got = np.empty_like(ys)
     _exp_neg_pass(ys, got, 1)
     rel = np.max(np.abs(got - np.exp(-ys)) / np.exp(-ys))
-    y = np.random.default_rng(0).uniform(0.0, 3.0, 56)
-    out = np.empty(56)
+    m = padded(int(ct.control.make("asmc-nn").gains.n_centres))  # type: ignore[attr-defined]
+    y = np.random.default_rng(0).uniform(0.0, 3.0, m)
+    out = np.empty(m)
     times = []
     for fn in (_exp_neg_pass, _libm_pass):
         fn(y, out, 10)
         t0 = time.perf_counter()
         fn(y, out, 200_000)
         times.append((time.perf_counter() - t0) / 200_000 * 1e9)
-    print(f"exp_neg: max relative error on [0, 700] {rel:.2e}; 56 values {times[0]:.1f} ns, "
+    print(f"exp_neg: max relative error on [0, 700] {rel:.2e}; {m} values {times[0]:.1f} ns, "
           f"C library exp {times[1]:.1f} ns, ratio {times[1] / times[0]:.2f}")
 
 
