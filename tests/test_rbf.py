@@ -4,12 +4,17 @@ formulas."""
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import mpmath
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import cyltrack as ct
 from cyltrack.control.rbf import (
     EXP_POLY,
     N_IN,
@@ -129,3 +134,34 @@ def test_adapt_equals_the_scalar_update() -> None:
         assert abs(w2 - math.fsum(sq)) <= (gamma_n + 2 * u) * np.sum(sq)
         assert np.all(state[0, 0:3 * m].reshape(3, m)[:, n:] == 0.0)
         np.testing.assert_array_equal(state[1], nn_state(n, 3))  # the other lane is untouched
+
+
+_NOJIT_SCRIPT = """
+import sys, numpy as np, cyltrack as ct
+import numba
+assert numba.config.DISABLE_JIT
+res = ct.simulate(ct.CylindricalArm(), ct.control.make("asmc-nn"),
+                  ct.reference.Sinusoid((1.0, 0.15, 0.15), 1.0, offset=(0.0, 0.375, 0.6)), 0.05)
+np.savez(sys.argv[1], q=res.q, tau=res.tau, tau_nn1=res.diag["tau_nn1"],
+         W_norm=res.diag["W_norm"])
+"""
+
+
+def test_network_in_plain_python_agrees_with_compiled(tmp_path: Path) -> None:
+    """ASMC-NN under NUMBA_DISABLE_JIT=1 (the network's passes, exp_neg's bit tricks and the
+    vector-width marker all as plain Python) against the compiled law, 50 periods: the same
+    to ~1e-15 (the compiled sums are reassociated)."""
+    out = tmp_path / "nojit.npz"
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    subprocess.run([sys.executable, "-c", _NOJIT_SCRIPT, str(out)], check=True, env=env,
+                   timeout=300)
+    py = np.load(out)
+    res = ct.simulate(ct.CylindricalArm(), ct.control.make("asmc-nn"),
+                      ct.reference.Sinusoid((1.0, 0.15, 0.15), 1.0, offset=(0.0, 0.375, 0.6)),
+                      0.05)
+    assert np.max(np.abs(py["W_norm"])) > 0  # the network did learn something
+    for name, got in (("q", res.q), ("tau", res.tau), ("tau_nn1", res.diag["tau_nn1"]),
+                      ("W_norm", res.diag["W_norm"])):
+        ref = py[name]
+        scale = np.max(np.abs(ref), axis=0)
+        assert np.all(np.abs(got - ref) <= 1e-12 * scale), name

@@ -209,20 +209,31 @@ def exp_neg(y):
 PREFER_VECTOR_WIDTH = '"prefer-vector-width"="512"'
 
 
+def _wide_vectors() -> None:
+    """Mark the compiled function that calls this with :data:`PREFER_VECTOR_WIDTH` and
+    ``noinline``; nothing in plain Python (``NUMBA_DISABLE_JIT=1``)."""
+
+
 @intrinsic
-def _wide_vectors(typingctx):
-    # marks the function being compiled (the caller) with PREFER_VECTOR_WIDTH and noinline;
-    # llvmlite's FunctionAttributes admits only keyword attributes through add(), but it is a set
-    # whose members are written verbatim into the definition, where LLVM reads key="value" pairs
+def _mark_wide(typingctx):
+    # llvmlite's FunctionAttributes admits only keyword attributes through add(), but it is a
+    # set whose members are written verbatim into the definition, where LLVM reads key="value"
+    # pairs; inlined into a law, the loop would be vectorised under the law's attributes, hence
+    # noinline
     def codegen(context, builder, sig, args):
         attrs = builder.function.attributes
         if isinstance(attrs, set):
             set.add(attrs, PREFER_VECTOR_WIDTH)
-            # inlined into a law, the loop would be vectorised under the law's attributes
             attrs.add("noinline")
         return context.get_dummy_value()
 
     return types.none(), codegen
+
+
+# inlined at numba's level, so the intrinsic is lowered inside the caller's own function
+@overload(_wide_vectors, inline="always")
+def _wide_vectors_compiled():
+    return lambda: _mark_wide()
 
 
 #: the network's passes only may reassociate sums and contract a·b + c into one fused
