@@ -56,8 +56,8 @@ def _centres(n: int, seed: int) -> FloatArray:
 #: the network is stored with its centre count rounded up to a multiple of this: LLVM vectorises
 #: a loop over the centres 8 wide (512-bit vectors, :func:`_wide_vectors`; 4 with AVX2) and
 #: interleaves 4 vectors, 32 centres an iteration, and does what is left in a slower epilogue: on
-#: this project's benchmark machine the feature pass took 84 ns a lane at 64 stored centres and
-#: 100 ns at 56 (and the weight pass 37 against 41–49 ns), so 50 centres are stored as 64
+#: the 2-core machine both passes took 1-8 % longer at 56 stored centres than at 64 (``python
+#: benchmarks/bench_network.py``, five runs), so 50 centres are stored as 64
 PAD = 32
 
 #: where the padding centres sit, in every input: ‖x − c‖²/(2b²) is beyond exp_neg's cap for any
@@ -203,9 +203,10 @@ def exp_neg(y):
 
 #: the function attribute :func:`_wide_vectors` gives the network's passes: LLVM's tuning for
 #: many AVX-512 CPUs (Intel's, as this project's benchmark machine reports itself) prefers 256-bit
-#: vectors for fear of clock throttling; on this machine the feature pass at 512 bits took 90 ns
-#: a lane against 125 ns at 256 (/tmp harness, n = 56; benchmarks/bench_law.py shows the law).
-#: Where the CPU has no 512-bit vectors the vectoriser uses the widest it has.
+#: vectors for fear of clock throttling; on the 2-core machine both passes took 121-136 ns a lane
+#: with the feature pass marked, 183-184 ns with it unmarked (``python
+#: benchmarks/bench_network.py``). Where the CPU has no 512-bit vectors the vectoriser uses
+#: the widest it has.
 PREFER_VECTOR_WIDTH = '"prefer-vector-width"="512"'
 
 

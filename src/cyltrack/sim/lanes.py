@@ -76,8 +76,8 @@ def aligned_rows(rows, cols):
 
     For a law's state: a 512-bit vector load that straddles two cache lines costs about two, and
     numpy and numba align arrays to 16 or 32 bytes only, so a network's passes over its centres
-    ran 10-15 % slower on half the allocations (/tmp harness on the 2-core machine: features and
-    update, 50 centres, 122 ns a lane aligned, 144 ns 32 bytes off).
+    ran ~15 % slower on half the allocations (``python benchmarks/bench_network.py`` on the
+    2-core machine: 117-124 ns a lane on a cache line, 139-147 ns 32 bytes off).
     """
     buf = np.empty(rows * cols + CACHE_LINE // 8)
     k = ((-buf.ctypes.data) % CACHE_LINE) // 8

@@ -1,0 +1,119 @@
+"""The RBF network's two passes per lane: what the layout and code-generation choices buy.
+
+Run: ``python benchmarks/bench_network.py [--repeat 30]``. Times ``features_k`` + ``adapt_k``
+(``cyltrack.control.rbf``) per lane and period over 32 lanes, the default network (50 centres),
+in three comparisons, each pair interleaved in one process and the best of ``--repeat`` kept
+(this machine's load swings ±20 % between runs; interleaving makes both sides see the same):
+
+- the state on a cache line (``cyltrack.sim.lanes.aligned_rows``, what the engine allocates)
+  against the same state 32 bytes off, where half of numpy's and numba's allocations land;
+- 64 stored centres (``PAD`` = 32, the vectoriser's 4 × 8 per iteration) against 56 (a multiple
+  of 8), both on a cache line;
+- the feature pass as shipped (marked for 512-bit vectors) against the same loop written here
+  without the mark (LLVM's default width for this CPU), both on a cache line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+import types
+from collections.abc import Callable
+
+import numpy as np
+from numba import njit
+
+from cyltrack.control import rbf
+from cyltrack.control.rbf import (
+    _FAST,
+    FAR,
+    N_IN,
+    adapt_k,
+    features_k,
+    nn_state,
+    padded,
+    rbf_centres,
+)
+from cyltrack.sim.lanes import CACHE_LINE, LANES, aligned_rows
+
+N_CENTRES = 50
+_X = (0.1, 0.2, -0.3, 0.01, 0.02, 0.03, 0.1, 0.2, 0.3)
+
+
+@njit
+def _no_mark() -> None:
+    pass
+
+
+# features_k's own code, compiled again with the 512-bit mark replaced by nothing: the reference
+# for the vector width (the same loop, not a copy of it)
+features_unmarked = njit(fastmath=_FAST)(types.FunctionType(
+    features_k.py_func.__code__, {**vars(rbf), "_wide_vectors": _no_mark}, "features_unmarked"))
+
+
+def _runner(features: Callable[..., None]) -> Callable[..., None]:
+    @njit
+    def run(state, periods, n):  # type: ignore[no-untyped-def]
+        for p in range(periods):
+            for lane in range(state.shape[0]):
+                x = (_X[0], _X[1], _X[2], _X[3], _X[4], _X[5], 0.1 * math.sin(1e-3 * p + lane),
+                     _X[7], _X[8])
+                features(state, lane, n, 0.05, x)
+                adapt_k(state, lane, n, (0.999, 0.999, 0.999), (1e-3, 1e-3, 1e-3))
+
+    return run  # type: ignore[no-any-return]
+
+
+def lane_state(m: int, offset_bytes: int) -> tuple[np.ndarray, int]:
+    """LANES copies of the default network stored with m centres (m a multiple of 8, ≥ 50),
+    starting ``offset_bytes`` past a cache line; returns (state, m)."""
+    one = nn_state(N_CENTRES, 0)
+    if m != padded(N_CENTRES):  # the same layout as nn_state, with m stored centres
+        one = np.zeros(14 * m)
+        c = np.full((N_IN, m), FAR)
+        c[:, :N_CENTRES] = rbf_centres(N_CENTRES, 0).T
+        one[3 * m:12 * m] = c.ravel()
+        one[12 * m:13 * m] = np.sum(c * c, axis=0)
+    k = offset_bytes // 8
+    buf = aligned_rows(1, LANES * one.shape[0] + k)
+    state = buf[0, k:].reshape(LANES, one.shape[0])
+    state[...] = one
+    assert state.ctypes.data % CACHE_LINE == offset_bytes
+    return state, m
+
+
+def compare(label: str, cases: dict[str, tuple[Callable[..., None], np.ndarray, int]],
+            repeat: int, periods: int = 200) -> None:
+    for run, st, m in cases.values():
+        run(st, 5, m)
+    best = dict.fromkeys(cases, math.inf)
+    for _ in range(repeat):
+        for name, (run, st, m) in cases.items():
+            t0 = time.perf_counter()
+            run(st, periods, m)
+            best[name] = min(best[name], time.perf_counter() - t0)
+    print(label)
+    for name, b in best.items():
+        print(f"  {name:34s} {b / periods / LANES * 1e9:7.1f} ns per lane and period")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=30)
+    a = ap.parse_args()
+    shipped, unmarked = _runner(features_k), _runner(features_unmarked)
+    m = padded(N_CENTRES)
+    compare("state alignment (64 stored centres)",
+            {"on a cache line": (shipped, *lane_state(m, 0)),
+             "32 bytes off": (shipped, *lane_state(m, 32))}, a.repeat)
+    compare("stored centre count (on a cache line)",
+            {f"{m} (PAD = 32)": (shipped, *lane_state(m, 0)),
+             "56 (a multiple of 8)": (shipped, *lane_state(56, 0))}, a.repeat)
+    compare("vector width of the feature pass (64 stored centres, on a cache line)",
+            {"marked for 512 bits (shipped)": (shipped, *lane_state(m, 0)),
+             "unmarked (LLVM's default)": (unmarked, *lane_state(m, 0))}, a.repeat)
+
+
+if __name__ == "__main__":
+    main()
