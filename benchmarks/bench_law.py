@@ -5,7 +5,7 @@ called through its compiled entry point (the lane ABI of ``cyltrack.control.abi`
 compiled loop, on a fixed state near the physical workspace, ``--periods`` times:
 
 - "L = 1" is one call per rollout, what the batch did before the lane ABI (the reference);
-- "L = 32" is one call for a group of ``cyltrack.sim.lanes.LANES`` rollouts, what it does now.
+- "L = 32" is one call for a group of ``cyltrack.sim.engine.LANES`` rollouts, what it does now.
 
 Printed: ns per lane per call for both and their ratio. Then the exponential the RBF network
 uses, ``exp_neg``, against numpy's ``exp``: the largest relative error on [0, 700] and the time
@@ -26,7 +26,7 @@ from numba import njit, types
 import cyltrack as ct
 from cyltrack.control.abi import LAW_TYPE
 from cyltrack.control.rbf import exp_neg, padded
-from cyltrack.sim.lanes import LANES, aligned_rows
+from cyltrack.sim.engine import LANES, aligned_rows
 
 _V = types.float64[::1]
 

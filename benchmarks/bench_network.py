@@ -5,7 +5,7 @@ Run: ``python benchmarks/bench_network.py [--repeat 30]``. Times ``features_k`` 
 in three comparisons, each pair interleaved in one process and the best of ``--repeat`` kept
 (this machine's load swings ±20 % between runs; interleaving makes both sides see the same):
 
-- the state on a cache line (``cyltrack.sim.lanes.aligned_rows``, what the engine allocates)
+- the state on a cache line (``cyltrack.sim.engine.aligned_rows``, what the engine allocates)
   against the same state 32 bytes off, where half of numpy's and numba's allocations land;
 - 64 stored centres (``PAD`` = 32, the vectoriser's 4 × 8 per iteration) against 56 (a multiple
   of 8), both on a cache line;
@@ -35,7 +35,7 @@ from cyltrack.control.rbf import (
     padded,
     rbf_centres,
 )
-from cyltrack.sim.lanes import CACHE_LINE, LANES, aligned_rows
+from cyltrack.sim.engine import CACHE_LINE, LANES, aligned_rows
 
 N_CENTRES = 50
 _X = (0.1, 0.2, -0.3, 0.01, 0.02, 0.03, 0.1, 0.2, 0.3)

@@ -37,7 +37,7 @@ from cyltrack.printing.job import prepare_job, contour_statistics
 job = prepare_job({file!r}, layers=({layer},))
 arm = ct.CylindricalArm()
 res = ct.simulate(arm, ct.control.make("asmc-nn"), job.reference, job.duration, q0=job.q0,
-                  qd0=job.qd0, dt_control=job.dt, model=arm)
+                  qd0=job.qd0, dt_control=job.dt, nominal=arm)
 ce = job.contour(res.q)
 st = contour_statistics(ce.distance, ce.extruding)
 print(f"{{job.duration:.1f}} s printed, contour RMS {{st['rmse'] * 1e6:.3g}} um, "

@@ -45,7 +45,7 @@ def scan_asmc_nn() -> None:
 
     def rmse(**gains: object) -> np.ndarray | None:
         res = ct.simulate(sc.plant, ct.control.make("asmc-nn", **gains), sc.reference,
-                          sc.duration, model=sc.model)
+                          sc.duration, nominal=sc.model)
         return None if res.diverged else res.metrics(window=win)["rmse"]
 
     base = rmse(gamma=(0.0, 0.0, 0.0))

@@ -244,7 +244,7 @@ def test_printed_laws_diverge_on_the_paper_setpoint(name: str, record_figure: Re
 @pytest.fixture(scope="module")
 def mismatch_runs() -> tuple[Result, Result]:
     """asmc-nn and the same law with Γ = 0, on the heavier, rubbing arm, 20 s of the sinusoid."""
-    runs = tuple(simulate(MISMATCH, make("asmc-nn", **kw), PHYSICAL_SINE, 20.0, model=ARM)
+    runs = tuple(simulate(MISMATCH, make("asmc-nn", **kw), PHYSICAL_SINE, 20.0, nominal=ARM)
                  for kw in ({}, {"gamma": (0.0, 0.0, 0.0)}))
     for r in runs:
         assert not r.diverged
@@ -326,7 +326,7 @@ DISTURBANCE = Sine(joint=3, amplitude=50.0, frequency=0.37)
 
 
 def _weights_run(**gains: float | str) -> Result:
-    res = simulate(MISMATCH, make("asmc-nn", **gains), PHYSICAL_SINE, 60.0, model=ARM,
+    res = simulate(MISMATCH, make("asmc-nn", **gains), PHYSICAL_SINE, 60.0, nominal=ARM,
                    disturbance=DISTURBANCE)
     assert not res.diverged
     return res

@@ -12,8 +12,7 @@ from cyltrack import metrics
 from cyltrack.model.dynamics import accel_s
 from cyltrack.sim import BandLimitedNoise, MeasurementNoise, Step
 from cyltrack.sim.batch import BATCH_METRICS, result_metrics, simulate_batch
-from cyltrack.sim.kernel import _rk4
-from cyltrack.sim.lanes import LANES, ROW_X, accel_lanes, bank, has_coulomb, rk4_lanes
+from cyltrack.sim.engine import LANES, ROW_X, _plant, bank, has_coulomb, rk4_lanes, rk4_step
 
 ARM = ct.CylindricalArm()
 REF = ct.reference.Sinusoid(amplitude=(math.pi / 6, 0.15, 0.15), frequency=1.0,
@@ -39,19 +38,20 @@ def test_batch_rollout_equals_single_rollout_bit_for_bit(name: str) -> None:
     dist = [Step(3, 30.0, onset=0.3), BandLimitedNoise(2, std=5.0, bandwidth=3.0)]
     noise = MeasurementNoise(q_std=(1e-4, 1e-4, 1e-4), qd_std=(1e-3, 1e-3, 1e-3))
     ctrl = ct.control.make(name)
-    df = simulate_batch(plants, ctrl, REF, T, model=ARM, seeds=seeds, disturbance_scale=scale,
-                        disturbance=dist, noise=noise, chunk=4)
+    df = simulate_batch(plants, ctrl, REF, T, nominal=ARM, seeds=seeds, disturbance_scale=scale,
+                        disturbance=dist, noise=noise, chunk=4).to_frame()
     for i in range(n):
-        single = ct.simulate(plants[i], ctrl, REF, T, model=ARM, seed=seeds[i],
+        single = ct.simulate(plants[i], ctrl, REF, T, nominal=ARM, seed=seeds[i],
                              disturbance=dist, noise=noise, disturbance_scale=scale[i])
         assert np.array_equal(_batch_row(df, i), result_metrics(single)), (name, i)
 
 
 def test_batch_metrics_agree_with_the_metrics_module() -> None:
     plants = _plants(3)
-    df = simulate_batch(plants, ct.control.make("smc"), REF, T, model=ARM, window_start=0.5)
+    df = simulate_batch(plants, ct.control.make("smc"), REF, T, nominal=ARM,
+                        window_start=0.5).to_frame()
     for i, plant in enumerate(plants):
-        res = ct.simulate(plant, ct.control.make("smc"), REF, T, model=ARM)
+        res = ct.simulate(plant, ct.control.make("smc"), REF, T, nominal=ARM)
         ref = metrics.summary(res.t, res.e, res.tau, q=res.q, q_d=res.q_d, window=(0.5, T))
         got = dict(zip(BATCH_METRICS, _batch_row(df, i), strict=True))
         for key in ("rmse", "max_abs_error", "iae", "ise", "itae", "control_energy", "rms_tau",
@@ -62,8 +62,9 @@ def test_batch_metrics_agree_with_the_metrics_module() -> None:
 def test_results_do_not_depend_on_the_chunk_size() -> None:
     plants = _plants(7)
     ctrl = ct.control.make("asmc-nn")
-    a = simulate_batch(plants, ctrl, REF, T, model=ARM, seeds=list(range(7)), chunk=7)
-    b = simulate_batch(plants, ctrl, REF, T, model=ARM, seeds=list(range(7)), chunk=2)
+    a = simulate_batch(plants, ctrl, REF, T, nominal=ARM, seeds=list(range(7)), chunk=7)
+    b = simulate_batch(plants, ctrl, REF, T, nominal=ARM, seeds=list(range(7)), chunk=2)
+    a, b = a.to_frame(), b.to_frame()
     assert a.equals(b)
 
 
@@ -71,9 +72,9 @@ def test_diverging_rollouts_are_flagged_and_the_batch_finishes() -> None:
     # 2 nominal plants and 2 whose joint-3 pushes are 1e6 × larger than the actuator can hold
     plants = _plants(4)
     scale = np.array([[1, 1, 1], [1, 1, 1], [1, 1, 1e6], [1, 1, 1e6]], dtype=float)
-    df = simulate_batch(plants, ct.control.make("smc"), REF, T, model=ARM,
+    df = simulate_batch(plants, ct.control.make("smc"), REF, T, nominal=ARM,
                         disturbance=Step(3, 1e3, onset=0.2), disturbance_scale=scale,
-                        bounds={"q": 50.0})
+                        bounds={"q": 50.0}).to_frame()
     div = df.groupby("rollout").diverged.first().to_numpy()
     assert div.tolist() == [False, False, True, True]
     bad = df[df.diverged]
@@ -91,7 +92,7 @@ def test_diverging_rollouts_are_flagged_and_the_batch_finishes() -> None:
 ])
 def test_bad_batch_input_raises_value_error(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
-        simulate_batch(_plants(3), ct.control.make("smc"), REF, T, model=ARM, **kwargs)
+        simulate_batch(_plants(3), ct.control.make("smc"), REF, T, nominal=ARM, **kwargs)
 
 
 def test_no_plants_or_a_wrong_plant_is_rejected() -> None:
@@ -106,13 +107,13 @@ def test_a_shared_disturbance_gives_the_single_rollouts_too() -> None:
     plants = _plants(3)
     dist = Step(3, 30.0, onset=0.3)
     ctrl = ct.control.make("smc")
-    df = simulate_batch(plants, ctrl, REF, T, model=ARM, disturbance=dist)
+    df = simulate_batch(plants, ctrl, REF, T, nominal=ARM, disturbance=dist).to_frame()
     for i in range(3):
-        single = ct.simulate(plants[i], ctrl, REF, T, model=ARM, disturbance=dist)
+        single = ct.simulate(plants[i], ctrl, REF, T, nominal=ARM, disturbance=dist)
         assert np.array_equal(_batch_row(df, i), result_metrics(single)), i
 
 
-# ---- lanes of rollouts (cyltrack.sim.lanes): the lockstep kernel behind simulate_batch ----
+# ---- lanes of rollouts (cyltrack.sim.engine): the lockstep loop behind simulate_batch ----
 
 def _lane_plants(rng: np.random.Generator, coulomb: bool) -> np.ndarray:
     # perturbed masses, random viscous friction, and (optionally) Coulomb friction on some
@@ -146,10 +147,10 @@ def test_per_rollout_disturbances_give_the_single_rollouts_bit_for_bit() -> None
     scale = np.random.default_rng(8).uniform(0.5, 1.5, (n, 3))
     seeds = list(range(40, 40 + n))
     ctrl = ct.control.make("smc")
-    df = simulate_batch(plants, ctrl, REF, T, model=ARM, seeds=seeds, disturbance_scale=scale,
-                        disturbances=dists, chunk=3)
+    df = simulate_batch(plants, ctrl, REF, T, nominal=ARM, seeds=seeds, disturbance_scale=scale,
+                        disturbances=dists, chunk=3).to_frame()
     for i in range(n):
-        single = ct.simulate(plants[i], ctrl, REF, T, model=ARM, seed=seeds[i],
+        single = ct.simulate(plants[i], ctrl, REF, T, nominal=ARM, seed=seeds[i],
                              disturbance=dists[i], disturbance_scale=scale[i])
         assert np.array_equal(_batch_row(df, i), result_metrics(single)), i
 
@@ -167,34 +168,42 @@ def test_per_rollout_disturbances_are_checked() -> None:
 
 
 @pytest.mark.parametrize("coulomb", [False, True])
-def test_lane_accel_equals_accel_s_bit_for_bit(coulomb: bool) -> None:
+def test_a_lanes_parameters_read_from_the_bank_give_accel_s_of_its_packed_array(
+        coulomb: bool) -> None:
+    # the engine reads each lane's plant from the bank as a tuple; accel_s of that tuple must be
+    # accel_s of the packed array, bit for bit, in every lane
     rng = np.random.default_rng(11)
     for _ in range(20):
         P = _lane_plants(rng, coulomb)
         X, U = _lane_states(rng)
         S = bank(P, X, U)
-        assert has_coulomb(S) == bool(np.any(P[:, 10:13] != 0.0))
-        out = np.empty((3, LANES))
-        accel_lanes(S, out)
+        assert has_coulomb(S, LANES) == bool(np.any(P[:, 10:13] != 0.0))
         for lane in range(LANES):
-            ref = accel_s(P[lane], X[lane, 2], *X[lane, 3:], *U[lane])
-            assert np.array_equal(out[:, lane], np.array(ref)), lane
+            p = _plant(S, LANES, lane)
+            assert np.array_equal(np.array(p), P[lane]), lane
+            got = accel_s(p, X[lane, 2], *X[lane, 3:], *U[lane])
+            assert got == accel_s(P[lane], X[lane, 2], *X[lane, 3:], *U[lane]), lane
 
 
-@pytest.mark.parametrize(("coulomb", "n"), [(False, 1), (False, 3), (True, 4)])
-def test_lane_rk4_equals_kernel_rk4_bit_for_bit(coulomb: bool, n: int) -> None:
+@pytest.mark.parametrize(("coulomb", "n", "L"), [(False, 1, LANES), (False, 3, 7),
+                                                 (True, 4, LANES), (True, 2, 1)])
+def test_rk4_over_lanes_equals_rk4_step_per_lane_bit_for_bit(coulomb: bool, n: int,
+                                                              L: int) -> None:
+    # whatever the lane count L, each lane ends where rk4_step applied n times takes its plant
     rng = np.random.default_rng(12)
-    P = _lane_plants(rng, coulomb)
+    P = _lane_plants(rng, coulomb)[:L]
     X, U = _lane_states(rng)
+    X, U = X[:L], U[:L]
     S = bank(P, X, U)
     h = 1e-3 / n
     for _ in range(5):
-        rk4_lanes(S, h, n, has_coulomb(S))
-        for lane in range(LANES):
-            q, qd = X[lane, :3].copy(), X[lane, 3:].copy()
-            _rk4(P[lane], q, qd, np.ascontiguousarray(U[lane]), h, n)
-            X[lane, :3], X[lane, 3:] = q, qd
-        got = S[ROW_X * LANES:(ROW_X + 6) * LANES].reshape(6, LANES).T
+        rk4_lanes(S, L, h, n, has_coulomb(S, L))
+        for lane in range(L):
+            x = tuple(X[lane])
+            for _ in range(n):
+                x = rk4_step(P[lane], *x, *U[lane], h, True)
+            X[lane] = x
+        got = S[ROW_X * L:(ROW_X + 6) * L].reshape(6, L).T
         assert np.array_equal(got, X)
         assert np.all(X[:, 3:] != 0.0)  # the states did move
 
@@ -208,7 +217,7 @@ def _assert_batch_equals_singles(df, plants, ctrl, **kw) -> None:  # type: ignor
     seeds = kw.pop("seeds", [None] * len(plants))
     scale = kw.pop("disturbance_scale", None)
     for i, plant in enumerate(plants):
-        single = ct.simulate(plant, ctrl, REF, T, model=ARM, seed=seeds[i],
+        single = ct.simulate(plant, ctrl, REF, T, nominal=ARM, seed=seeds[i],
                              disturbance_scale=None if scale is None else scale[i], **kw)
         row = df[df.rollout == i].iloc[0]
         if single.divergence is None:
@@ -229,10 +238,10 @@ def test_a_metric_window_gives_the_single_rollouts_metrics_bit_for_bit(
     plants = _plants(LANES + 1, seed=4)
     ctrl = ct.control.make("smc")
     dist = Step(1, 5.0, onset=0.4)
-    df = simulate_batch(plants, ctrl, REF, T, model=ARM, disturbance=dist,
-                        window_start=window_start)
+    df = simulate_batch(plants, ctrl, REF, T, nominal=ARM, disturbance=dist,
+                        window_start=window_start).to_frame()
     for i, plant in enumerate(plants):
-        single = ct.simulate(plant, ctrl, REF, T, model=ARM, disturbance=dist)
+        single = ct.simulate(plant, ctrl, REF, T, nominal=ARM, disturbance=dist)
         want = result_metrics(single, window_start=window_start)
         assert np.array_equal(_batch_row(df, i), want), i
         assert np.all(want[:, 1] > 0)  # joint 2 tracks with a non-zero error in every metric
@@ -248,7 +257,8 @@ def test_a_ragged_last_group_of_lanes_gives_the_single_rollouts(chunk: int) -> N
     kw = {"disturbance": BandLimitedNoise(1, std=3.0, bandwidth=5.0),
           "noise": MeasurementNoise(q_std=(1e-4, 1e-4, 1e-4), qd_std=(1e-3, 1e-3, 1e-3))}
     ctrl = ct.control.make("smc")
-    df = simulate_batch(plants, ctrl, REF, T, model=ARM, seeds=seeds, chunk=chunk, **kw)
+    df = simulate_batch(plants, ctrl, REF, T, nominal=ARM, seeds=seeds, chunk=chunk,
+                        **kw).to_frame()
     assert sorted(set(df.rollout)) == list(range(n))
     assert not df.diverged.any()
     _assert_batch_equals_singles(df, plants, ctrl, seeds=seeds, **kw)
@@ -266,7 +276,8 @@ def test_lanes_diverge_independently_with_their_own_time_joint_and_reason() -> N
     kw = {"disturbance": [Step(1, 10.0, onset=0.4), Step(3, 1e3, onset=0.2)],
           "bounds": {"q": 50.0, "qd": 40.0, "tau": 2e4}}
     ctrl = ct.control.make("smc")
-    df = simulate_batch(plants, ctrl, REF, T, model=ARM, disturbance_scale=scale, **kw)
+    df = simulate_batch(plants, ctrl, REF, T, nominal=ARM, disturbance_scale=scale,
+                        **kw).to_frame()
     per = df.groupby("rollout").first()
     bad = per[per.diverged]
     assert 3 <= len(bad) <= n - 3
@@ -290,6 +301,87 @@ def test_substeps_delay_saturation_and_friction_in_lanes_give_the_single_rollout
           "disturbance": [Step(2, 40.0, onset=0.25), BandLimitedNoise(3, std=4.0, bandwidth=4.0)],
           "noise": MeasurementNoise(q_std=(1e-4, 1e-4, 1e-4), qd_std=(1e-3, 1e-3, 1e-3))}
     ctrl = ct.control.make(name)
-    df = simulate_batch(plants, ctrl, REF, T, model=ARM, seeds=seeds, **kw)
+    df = simulate_batch(plants, ctrl, REF, T, nominal=ARM, seeds=seeds, **kw).to_frame()
     assert not df.diverged.any()
     _assert_batch_equals_singles(df, plants, ctrl, seeds=seeds, **kw)
+
+
+# ---- what a batch returns, and what it saves ----
+
+def test_a_batch_saves_trajectories_equal_to_the_single_rollouts_when_asked() -> None:
+    # save="both": the engine records every rollout (L = LANES) as a single rollout (L = 1) does
+    n = LANES + 3
+    plants = _plants(n, seed=6)
+    seeds = list(range(500, 500 + n))
+    kw = {"disturbance": BandLimitedNoise(3, std=4.0, bandwidth=4.0), "delay_steps": 1,
+          "noise": MeasurementNoise(q_std=(1e-4, 1e-4, 1e-4), qd_std=(1e-3, 1e-3, 1e-3))}
+    ctrl = ct.control.make("asmc-nn")
+    both = simulate_batch(plants, ctrl, REF, T, nominal=ARM, seeds=seeds, save="both", **kw)
+    only = simulate_batch(plants, ctrl, REF, T, nominal=ARM, seeds=seeds, **kw)
+    assert only.trajectories is None
+    assert np.array_equal(both.metrics, only.metrics)
+    for i in (0, LANES - 1, LANES, n - 1):
+        single = ct.simulate(plants[i], ctrl, REF, T, nominal=ARM, seed=seeds[i], **kw)
+        got = both.result(i)
+        for name in ("t", "q", "qd", "tau", "tau_cmd", "q_d"):
+            assert np.array_equal(getattr(got, name), getattr(single, name)), (i, name)
+        for name, v in single.diag.items():
+            assert np.array_equal(got.diag[name], v), (i, name)
+        assert np.array_equal(result_metrics(got), both.metrics[i])
+
+
+def test_a_diverged_rollouts_saved_trajectory_stops_where_the_single_one_does() -> None:
+    plants = _plants(3)
+    scale = np.array([[1, 1, 1], [1, 1, 1e6], [1, 1, 1]], dtype=float)
+    kw = {"disturbance": Step(3, 1e3, onset=0.2), "bounds": {"q": 50.0}}
+    b = simulate_batch(plants, ct.control.make("smc"), REF, T, nominal=ARM,
+                       disturbance_scale=scale, save="trajectory", **kw)
+    assert b.metrics is None and b.diverged.tolist() == [False, True, False]
+    single = ct.simulate(plants[1], ct.control.make("smc"), REF, T, nominal=ARM,
+                         disturbance_scale=scale[1], **kw)
+    got = b.result(1)
+    assert got.divergence == single.divergence
+    assert np.array_equal(got.q, single.q) and np.array_equal(got.tau, single.tau)
+    ((i, div),) = b.divergences
+    assert i == 1 and div == single.divergence
+
+
+def test_the_batch_result_frames_and_draws() -> None:
+    plants = _plants(4)
+    b = simulate_batch(plants, ct.control.make("smc"), REF, T, seeds=[1, 2, 3, 4])
+    df = b.to_frame()
+    assert len(b) == 4 and df.shape[0] == 12
+    assert list(df.columns[:2]) == ["rollout", "joint"]
+    assert set(BATCH_METRICS) <= set(df.columns)
+    draws = b.draws()
+    assert draws.seed.tolist() == [1, 2, 3, 4]
+    assert draws.m3.tolist() == [p.params.m3 for p in plants]
+    with pytest.raises(ValueError, match="kept no trajectories"):
+        b.result(0)
+    fig = b.plot("rmse")
+    assert len(fig.axes) == 3
+
+
+def test_the_nominal_model_defaults_to_the_nominal_arm_never_a_perturbed_plant() -> None:
+    plants = _plants(3)
+    ctrl = ct.control.make("smc")
+    default = simulate_batch(plants, ctrl, REF, T)
+    explicit = simulate_batch(plants, ctrl, REF, T, nominal=ct.CylindricalArm())
+    first = simulate_batch(plants, ctrl, REF, T, nominal=plants[0])
+    assert np.array_equal(default.metrics, explicit.metrics)
+    assert not np.array_equal(default.metrics, first.metrics)
+
+
+def test_model_is_a_deprecated_alias_of_nominal() -> None:
+    plants = _plants(2)
+    ctrl = ct.control.make("smc")
+    with pytest.warns(DeprecationWarning, match="use nominal="):
+        old = simulate_batch(plants, ctrl, REF, T, model=ARM)
+    assert np.array_equal(old.metrics, simulate_batch(plants, ctrl, REF, T, nominal=ARM).metrics)
+    with pytest.warns(DeprecationWarning, match="use nominal="):
+        single = ct.simulate(plants[0], ctrl, REF, T, model=ARM)
+    assert np.array_equal(single.q, ct.simulate(plants[0], ctrl, REF, T, nominal=ARM).q)
+    with pytest.raises(ValueError, match="not both"):
+        simulate_batch(plants, ctrl, REF, T, model=ARM, nominal=ARM)
+    with pytest.raises(ValueError, match="save: must be one of"):
+        simulate_batch(plants, ctrl, REF, T, save="all")

@@ -319,7 +319,7 @@ BAD_RUNS: list[tuple[dict[str, Any], str]] = [
     ({"bounds": {"x": 1.0}}, r"bounds: unknown key\(s\) \['x'\]"),
     ({"bounds": {"q": -1.0}}, r"bounds\['q'\]: must be > 0"),
     ({"plant": ct.PaperArm()}, r"plant: expected CylindricalArm"),
-    ({"model": ct.PaperArm()}, r"model: expected CylindricalArm"),
+    ({"nominal": ct.PaperArm()}, r"nominal: expected CylindricalArm"),
     ({"controller": "pd"}, r"controller: expected"),
     ({"q0": (0.0, 0.4)}, r"q0: expected shape \(3,\)"),
     ({"q0": (0.0, math.nan, 0.6)}, r"q0: must be finite"),

@@ -42,7 +42,7 @@ from cyltrack.sim import (
     Step,
     simulate,
 )
-from cyltrack.sim.lanes import CACHE_LINE, aligned_rows
+from cyltrack.sim.engine import CACHE_LINE, aligned_rows
 from cyltrack.sim.simulate import prepare, run_prepared
 
 ARRAYS = ("t", "q", "qd", "q_d", "qd_d", "qdd_d", "tau", "tau_cmd", "d")
@@ -205,7 +205,7 @@ def test_rk4_observed_order_is_four(record_figure: Callable[[str, float], None])
     errs = []
     for substeps in (1, 2, 4, 8):
         res = simulate(plant, PDGravity(), ref, 1.0, dt_control=dt, substeps=substeps,
-                       model=ct.CylindricalArm(), q0=(0.2, 0.3, 0.5))
+                       nominal=ct.CylindricalArm(), q0=(0.2, 0.3, 0.5))
         assert not res.diverged
         exact = _dop853_piecewise(plant, res, 1e-13)
         errs.append(float(np.linalg.norm(_state_end(res) - exact) / np.linalg.norm(exact)))
@@ -224,7 +224,7 @@ def test_rk4_converged_level_at_default_period(record_figure: Callable[[str, flo
     plant = ct.CylindricalArm(viscous=(2.0, 40.0, 30.0))
     ref = Sinusoid((1.0, 0.15, 0.15), 1.0, offset=(0.0, 0.375, 0.6))
     res = simulate(plant, PDGravity(), ref, 0.3, dt_control=1e-3, substeps=8,
-                   model=ct.CylindricalArm(), q0=(0.2, 0.3, 0.5))
+                   nominal=ct.CylindricalArm(), q0=(0.2, 0.3, 0.5))
     exact = _dop853_piecewise(plant, res, 1e-13)
     rel = float(np.linalg.norm(_state_end(res) - exact) / np.linalg.norm(exact))
     record_figure("rk4 substeps=8, dt=1 ms: relative error vs DOP853", rel)

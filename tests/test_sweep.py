@@ -123,7 +123,7 @@ def test_a_sweep_rollout_is_the_single_rollout_with_its_draws() -> None:
     for i in (1, 4):
         d = mcm.draw(spec, SC.plant, 5, i)
         dist = (Step(3, 30.0, onset=d.onset),)
-        res = ct.simulate(d.plant, ct.control.make("smc"), SC.reference, 1.0, model=SC.model,
+        res = ct.simulate(d.plant, ct.control.make("smc"), SC.reference, 1.0, nominal=SC.model,
                           disturbance=dist, disturbance_scale=[d.dist_scale] * 3,
                           noise=ct.sim.MeasurementNoise(q_std=(1e-4,) * 3), seed=d.sim_seed)
         ref = result_metrics(res)

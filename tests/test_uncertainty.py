@@ -38,7 +38,7 @@ def test_exact_model_delta_is_minus_the_disturbance() -> None:
 
 
 def test_mismatch_delta_matches_the_closed_form() -> None:
-    res = ct.simulate(MISMATCH, ct.control.make("asmc-nn"), REF, 2.0, model=ARM)
+    res = ct.simulate(MISMATCH, ct.control.make("asmc-nn"), REF, 2.0, nominal=ARM)
     assert res.delta is not None
     expected = lumped_uncertainty(res, MISMATCH.params, ARM.params)
     np.testing.assert_allclose(res.delta, expected, rtol=1e-12, atol=1e-9)
@@ -46,7 +46,7 @@ def test_mismatch_delta_matches_the_closed_form() -> None:
 
 
 def test_printed_delta_uses_the_desired_motion_and_no_friction() -> None:
-    res = ct.simulate(MISMATCH, ct.control.make("smc-paper"), REF, 0.05, model=ARM)
+    res = ct.simulate(MISMATCH, ct.control.make("smc-paper"), REF, 0.05, nominal=ARM)
     assert res.delta is not None
     p, m = MISMATCH.params, ARM.params
     k = 20

@@ -74,7 +74,7 @@ def track(job: PrintJob, controllers: Sequence[str], *, plant: CylindricalArm | 
     for name in controllers:
         t0 = time.perf_counter()
         res = simulate(true, control.make(name), job.reference, job.duration, q0=job.q0,
-                       qd0=job.qd0, dt_control=job.dt, model=nominal)
+                       qd0=job.qd0, dt_control=job.dt, nominal=nominal)
         tip = job.tip(res.q)
         ce = job.contour(res.q)
         err = np.linalg.norm(p_d[: tip.shape[0]] - tip, axis=1)

@@ -141,16 +141,18 @@ def bias_k(p: np.ndarray, q: np.ndarray, qd: np.ndarray, out: np.ndarray) -> Non
 
 @njit(cache=True, inline="always")
 def accel_s(p: np.ndarray, q3: float, v1: float, v2: float, v3: float, u1: float, u2: float,
-            u3: float) -> tuple[float, float, float]:
+            u3: float, coulomb: bool = True) -> tuple[float, float, float]:
     """q̈ for joint velocities (v1, v2, v3) and torques (u1, u2, u3), as scalars.
 
     M and C depend on q3 alone, so that is the only position needed. This is the single
-    implementation of the forward dynamics; the array kernel below and the simulator's RK4 call
-    it (scalars keep the integrator free of temporary arrays).
+    implementation of the forward dynamics: the array kernel below and the simulation engine's
+    RK4 (:func:`cyltrack.sim.engine.rk4_step`, for every lane) call it. ``p`` is the packed
+    parameter array or a tuple of its values (what the engine reads from a lane);
+    ``coulomb=False`` as in :func:`friction_s`.
     """
     m11, mz, m33 = mass_diag_s(p, q3)
     c1, c3 = coriolis_times_s(p, q3, v1, v3, v1, v3)
-    f1, f2, f3 = friction_s(p, v1, v2, v3)
+    f1, f2, f3 = friction_s(p, v1, v2, v3, coulomb)
     a1 = (u1 - c1 - f1) / m11
     a2 = (u2 - gravity2_s(p) - f2) / mz
     a3 = (u3 - c3 - f3) / m33

@@ -244,3 +244,24 @@ class _WithDelta:
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._res, name)
+
+
+def plot_batch(batch: Any, metric: str = "rmse", title: str = "") -> Figure:
+    """A histogram of ``metric`` per joint over a batch's rollouts that did not diverge (a
+    :class:`~cyltrack.sim.result.BatchResult`), with the count that diverged in the title."""
+    from cyltrack.sim.engine import BATCH_METRICS
+
+    if metric not in BATCH_METRICS:
+        raise ValueError(f"metric: must be one of {list(BATCH_METRICS)}, got {metric!r}")
+    if batch.metrics is None:
+        raise ValueError("plot: the batch kept no metrics; run it with save='metrics' or 'both'")
+    ok = ~batch.diverged
+    vals = batch.metrics[ok, BATCH_METRICS.index(metric), :]
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.2), constrained_layout=True)
+    for j, ax in enumerate(axes):
+        ax.hist(vals[:, j], bins=min(40, max(5, int(np.sqrt(max(len(vals), 1))))))
+        ax.set_xlabel(f"{metric}, joint {j + 1}")
+        ax.set_ylabel("rollouts")
+    head = title or f"{metric} over {int(ok.sum())} rollouts"
+    fig.suptitle(f"{head} ({int((~ok).sum())} diverged)")
+    return fig

@@ -98,7 +98,7 @@ class Scenario:
     def run_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :func:`cyltrack.simulate` (all but plant, controller, reference
         and duration)."""
-        return {"q0": self.q0, "qd0": self.qd0, "model": self.model,
+        return {"q0": self.q0, "qd0": self.qd0, "nominal": self.model,
                 "disturbance": self.disturbance, "dt_control": self.dt_control,
                 "substeps": self.substeps, "noise": self.noise, "saturation": self.saturation,
                 "seed": self.seed, "bounds": self.bounds}

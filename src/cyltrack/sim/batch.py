@@ -1,150 +1,86 @@
-"""``simulate_batch``: N rollouts across all cores, metrics only.
+"""``simulate_batch``: N rollouts across all cores, the metrics saved (and, if asked, the
+trajectories).
 
-Rollouts run in groups of ``LANES`` advanced in lockstep (:mod:`cyltrack.sim.lanes`: per control
-period the law once for the whole group, its lane ABI, then the plants of the group integrated
-together, vectorised across lanes), the groups in a numba ``prange`` over blocks of groups. Each
-lane performs the same floating-point operations in the same order as the single-rollout loop of
-:func:`cyltrack.simulate` (``rollout_core``), so rollout i equals the single rollout with the same
-plant, disturbance scale and seed bit for bit. Inputs that differ per rollout: the plant (masses,
-payload, friction), a per-joint multiplier on the disturbance, and the seed (disturbance noise
-and measurement noise, drawn exactly as ``simulate`` draws them). Memory is bounded by running
-``chunk`` rollouts at a time; no trajectory is stored (the metrics are accumulated as a group
-runs).
+Rollouts run in groups of ``LANES`` advanced in lockstep by the engine
+(:mod:`cyltrack.sim.engine`, the same source a single rollout runs with one lane), the groups in
+a numba ``prange`` over blocks of groups. Rollout i equals the single rollout with the same
+plant, disturbance scale and seed bit for bit. Inputs that differ per rollout: the plant
+(masses, payload, friction), a per-joint multiplier on the disturbance, the disturbance itself
+(``disturbances=``), and the seed (disturbance noise and measurement noise, drawn exactly as
+``simulate`` draws them). Memory is bounded by running ``chunk`` rollouts at a time; with
+``save="metrics"`` (the default) no trajectory is stored: the metrics are accumulated as a group
+runs.
 
 Metrics, per joint, over t ≥ ``window_start`` (definitions as in :mod:`cyltrack.metrics`): rmse,
-max_abs_error, iae, ise, itae, control_energy, rms_tau, peak_tau, chattering. They equal
-:func:`core_metrics` over the stored single rollout bit for bit (same terms, same summation order).
-A diverged rollout has NaN metrics and is flagged with its time, joint and reason.
+max_abs_error, iae, ise, itae, control_energy, rms_tau, peak_tau, chattering
+(:data:`BATCH_METRICS`). A diverged rollout has NaN metrics and is flagged with its time, joint
+and reason.
 """
 
 from __future__ import annotations
 
-import math
+import warnings
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
-from numba import get_num_threads, njit, prange, types
+from numba import get_num_threads
 
-from cyltrack.control.abi import LAW_TYPE
 from cyltrack.control.base import Controller
 from cyltrack.model.arm import CylindricalArm
 from cyltrack.sim.disturbance import MeasurementNoise, sample_disturbances
-from cyltrack.sim.kernel import REASONS
-from cyltrack.sim.lanes import LANES, rollout_lanes
-from cyltrack.sim.result import Result
+from cyltrack.sim.engine import (
+    BATCH_METRICS,
+    LANES,
+    REASONS,
+    SAVE,
+    batch_rollouts,
+    compiled,
+    trajectory_metrics,
+)
+from cyltrack.sim.result import BatchResult, Result
 from cyltrack.sim.simulate import prepare
 from cyltrack.validation import FloatArray
 
-if TYPE_CHECKING:
-    import pandas as pd
-
-BATCH_METRICS = ("rmse", "max_abs_error", "iae", "ise", "itae", "control_energy", "rms_tau",
-                 "peak_tau", "chattering")
-
-
-@njit(cache=True)
-def core_metrics(dt, w0, q, Qd, tau, out):
-    """out (9, 3) ← the batch metrics over samples w0 … N−1 (trapezoidal integrals)."""
-    n = q.shape[0]
-    m = n - w0
-    dur = (m - 1) * dt
-    for j in range(3):
-        se = 0.0
-        mx = 0.0
-        ia = 0.0
-        isq = 0.0
-        ita = 0.0
-        en = 0.0
-        st2 = 0.0
-        pk = 0.0
-        tv = 0.0
-        prev_a = 0.0
-        prev_e2 = 0.0
-        prev_ta = 0.0
-        prev_u2 = 0.0
-        for k in range(w0, n):
-            e = Qd[k, j] - q[k, j]
-            a = abs(e)
-            u = tau[k, j]
-            se += e * e
-            st2 += u * u
-            if a > mx:
-                mx = a
-            if abs(u) > pk:
-                pk = abs(u)
-            ta = (k - w0) * dt * a
-            if k > w0:
-                ia += 0.5 * dt * (a + prev_a)
-                isq += 0.5 * dt * (e * e + prev_e2)
-                ita += 0.5 * dt * (ta + prev_ta)
-                en += 0.5 * dt * (u * u + prev_u2)
-                tv += abs(u - tau[k - 1, j])
-            prev_a = a
-            prev_e2 = e * e
-            prev_ta = ta
-            prev_u2 = u * u
-        out[0, j] = math.sqrt(se / m)
-        out[1, j] = mx
-        out[2, j] = ia
-        out[3, j] = isq
-        out[4, j] = ita
-        out[5, j] = en
-        out[6, j] = math.sqrt(st2 / m)
-        out[7, j] = pk
-        out[8, j] = tv / dur if dur > 0 else 0.0
-
-
-_V = types.float64[::1]
-_M = types.float64[:, ::1]
-_M3 = types.float64[:, :, ::1]
-BATCH_SIGNATURE = types.void(
-    LAW_TYPE, _M, _V, _V, _V, types.float64, types.int64, _M, _M, _M, _M3, _M, _M3, _M3, _V,
-    types.int64, _V, _V, _V, types.int64, types.int64, types.int64, _M3, types.int64[:, ::1])
-
-
-# an explicit signature with the law as a first-class function: compiled once for every law
-@njit(BATCH_SIGNATURE, cache=True, parallel=True)
-def batch_k(law, P, p_model, gains, state0, dt, substeps, Qd, Qdd, Qddd, D, Dscale, Nq, Nqd,
-            tau_limit, delay, q0, qd0, bounds, nd, w0, nblocks, out_metrics, out_status):
-    N = P.shape[0]
-    groups = (N + LANES - 1) // LANES
-    # groups of LANES rollouts (the last one possibly ragged) in ``nblocks`` contiguous blocks
-    for b in prange(nblocks):
-        for g in range(b * groups // nblocks, (b + 1) * groups // nblocks):
-            first = g * LANES
-            rollout_lanes(law, P, first, min(LANES, N - first), p_model, gains, state0, dt,
-                          substeps, Qd, Qdd, Qddd, D, Dscale, Nq, Nqd, tau_limit, delay, q0, qd0,
-                          bounds, nd, w0, out_metrics, out_status)
-
 
 def result_metrics(res: Result, window_start: float = 0.0) -> FloatArray:
-    """The batch metrics (9, 3) of a single rollout's result, by the same compiled code."""
+    """The batch metrics (9, 3) of a single rollout's result, by the engine's own accumulator
+    (:func:`cyltrack.sim.engine.trajectory_metrics`)."""
     out = np.empty((len(BATCH_METRICS), 3))
     dt = float(res.config["dt_control"])
-    core_metrics(dt, int(round(window_start / dt)), np.ascontiguousarray(res.q),
-                 np.ascontiguousarray(res.q_d), np.ascontiguousarray(res.tau), out)
+    trajectory_metrics(dt, int(round(window_start / dt)), np.ascontiguousarray(res.q),
+                       np.ascontiguousarray(res.q_d), np.ascontiguousarray(res.tau), out)
     return out
 
 
 def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, reference: Any,
-                   duration: float, *, model: CylindricalArm | None = None,
+                   duration: float, *, nominal: CylindricalArm | None = None,
                    seeds: Sequence[int | None] | None = None,
                    disturbance_scale: FloatArray | None = None,
                    disturbances: Sequence[Any] | None = None, window_start: float = 0.0,
-                   chunk: int = 512, **kwargs: Any) -> pd.DataFrame:
-    """Run one rollout per plant (``model`` is every rollout's nominal arm; default: the first
-    plant) and return a frame with one row per rollout × joint: rollout, joint, the metrics
-    (``BATCH_METRICS``), diverged, divergence_time, divergence_joint, divergence_reason.
+                   chunk: int = 512, save: str = "metrics", **kwargs: Any) -> BatchResult:
+    """Run one rollout per plant and return a :class:`~cyltrack.sim.result.BatchResult`.
 
-    ``seeds[i]`` and ``disturbance_scale[i]`` (a per-joint multiplier on the disturbance) are the
-    rollout's; other keyword arguments are those of :func:`cyltrack.simulate` and are shared.
-    ``disturbances[i]`` (instead of a shared ``disturbance``) is rollout i's own disturbance, as
-    ``simulate`` takes it (one, a list, or None): each is sampled into its own (n, 3) profile, so
-    memory grows by ``chunk`` such profiles.
+    ``nominal`` is every rollout's nominal arm, the model the controller is given (default: the
+    nominal arm ``CylindricalArm()``, never one of the perturbed plants). ``model=`` is its
+    deprecated name. ``seeds[i]`` and ``disturbance_scale[i]`` (a per-joint multiplier on the
+    disturbance) are the rollout's; other keyword arguments are those of
+    :func:`cyltrack.simulate` and are shared. ``disturbances[i]`` (instead of a shared
+    ``disturbance``) is rollout i's own disturbance, as ``simulate`` takes it (one, a list, or
+    None): each is sampled into its own (n, 3) profile, so memory grows by ``chunk`` such
+    profiles. ``save``: ``"metrics"`` (accumulated online, no trajectory stored), ``"trajectory"``
+    or ``"both"`` (every rollout's trajectory kept: N × (n + 1) × (12 + n_diag) doubles).
     """
+    if "model" in kwargs:
+        if nominal is not None:
+            raise ValueError("nominal: give nominal= or its deprecated name model=, not both")
+        warnings.warn("simulate_batch(model=...) is deprecated: use nominal=",
+                      DeprecationWarning, stacklevel=2)
+        nominal = kwargs.pop("model")
     if "seed" in kwargs:
         raise ValueError("seed: a batch takes one seed per rollout, as seeds=[...]")
+    if save not in SAVE:
+        raise ValueError(f"save: must be one of {list(SAVE)}, got {save!r}")
     plants = list(plants)
     N = len(plants)
     if N == 0:
@@ -152,6 +88,11 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
     for i, p in enumerate(plants):
         if not isinstance(p, CylindricalArm):
             raise ValueError(f"plants[{i}]: expected CylindricalArm, got {type(p).__name__}")
+    if nominal is None:
+        nominal = CylindricalArm()
+    elif not isinstance(nominal, CylindricalArm):
+        raise ValueError(f"nominal: expected CylindricalArm or None, got "
+                         f"{type(nominal).__name__}")
     seeds_l = list(seeds) if seeds is not None else [None] * N
     if len(seeds_l) != N:
         raise ValueError(f"seeds: expected {N} seeds (one per plant), got {len(seeds_l)}")
@@ -170,8 +111,7 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         if len(dists) != N:
             raise ValueError(f"disturbances: expected {N} (one per plant), got {len(dists)}")
         kwargs = {**kwargs, "disturbance": dists[0]}
-    nominal = model if model is not None else plants[0]
-    prep = prepare(plants[0], controller, reference, duration, model=nominal, seed=seeds_l[0],
+    prep = prepare(plants[0], controller, reference, duration, nominal=nominal, seed=seeds_l[0],
                    **kwargs)
     w0 = int(round(window_start / prep.dt))
     if not 0 <= w0 < prep.t.shape[0] - 1:
@@ -185,8 +125,16 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
     state0 = np.ascontiguousarray(controller.initial_state(nominal.params, prep.dt),
                                   dtype=np.float64)
     nd = len(controller.diag_names)
-    metrics = np.empty((N, len(BATCH_METRICS), 3))
+    keep_metrics = save in ("metrics", "both")
+    keep_traj = save in ("trajectory", "both")
+    metrics = np.full((N, len(BATCH_METRICS), 3), np.nan)
     status = np.empty((N, 4), dtype=np.int64)
+    traj = ([np.empty((N, n1, 3)) for _ in range(4)] + [np.empty((N, n1, nd))] if keep_traj
+            else None)
+    no_traj = [np.zeros((0, n1, 3))] * 4 + [np.zeros((0, n1, nd))]
+    engine = compiled(batch_rollouts)
+    p_model = nominal.pack().copy()
+    gains = controller.gains.pack()
     for a in range(0, N, chunk):
         b = min(N, a + chunk)
         c = b - a
@@ -209,23 +157,21 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
                 D[i] = sample_disturbances(dist, prep.t, rng_d)
             if noise is not None:
                 Nq[i], Nqd[i] = noise.sample(n1, rng_n)
-        batch_k(controller.law, P, nominal.pack().copy(), controller.gains.pack(), state0,
-                prep.dt, prep.substeps, prep.Qd, prep.Qdd, prep.Qddd, D,
-                np.ascontiguousarray(scale[a:b]), Nq, Nqd,
-                prep.tau_limit, prep.delay, prep.q0, prep.qd0, prep.bounds, nd, w0,
-                min(-(-c // LANES), 4 * get_num_threads()), metrics[a:b], status[a:b])
-    rows: dict[str, Any] = {
-        "rollout": np.repeat(np.arange(N), 3),
-        "joint": np.tile(np.arange(1, 4), N),
-    }
-    for k, name in enumerate(BATCH_METRICS):
-        rows[name] = metrics[:, k, :].ravel()
+        out_m = metrics[a:b] if keep_metrics else np.zeros((0, len(BATCH_METRICS), 3))
+        rec = [t[a:b] for t in traj] if traj is not None else no_traj
+        engine(controller.law, P, p_model, gains, state0, prep.dt, prep.substeps,
+               (prep.Qd, prep.Qdd, prep.Qddd), D, np.ascontiguousarray(scale[a:b]), (Nq, Nqd),
+               prep.tau_limit, prep.delay, prep.q0, prep.qd0, prep.bounds, nd, w0,
+               min(-(-c // LANES), 4 * get_num_threads()), out_m, status[a:b], tuple(rec[:4]),
+               rec[4])
     div = status[:, 1].astype(bool)
-    rows["diverged"] = np.repeat(div, 3)
-    rows["divergence_time"] = np.repeat(np.where(div, prep.t[np.minimum(status[:, 0], n1 - 1)],
-                                                 np.nan), 3)
-    rows["divergence_joint"] = np.repeat(np.where(div, status[:, 2], 0), 3)
-    rows["divergence_reason"] = np.repeat([REASONS[int(r)] for r in status[:, 3]], 3)
-    import pandas as pd  # imported here: pandas costs ~0.4 s of `import cyltrack`
-
-    return pd.DataFrame(rows)
+    return BatchResult(
+        metrics=metrics if keep_metrics else None, status=status,
+        divergence_time=np.where(div, prep.t[np.minimum(status[:, 0], n1 - 1)], np.nan),
+        divergence_reason=tuple(REASONS[int(r)] for r in status[:, 3]),
+        plants=tuple(plants), seeds=tuple(seeds_l), disturbance_scale=scale,
+        window_start=float(w0 * prep.dt), config={**prep.config, "seed": None, "plant": None},
+        t=prep.t, q_d=prep.Qd, trajectories=None if traj is None else dict(zip(
+            ("q", "qd", "tau", "tau_cmd"), traj[:4], strict=True)),
+        diag=None if traj is None else {name: traj[4][:, :, i]
+                                        for i, name in enumerate(controller.diag_names)})

@@ -154,3 +154,122 @@ def _jsonable(x: Any) -> Any:
     if isinstance(x, tuple):
         return list(x)
     return str(x)
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What :func:`cyltrack.simulate_batch` returns: per-rollout metrics and divergences, the
+    draws that made each rollout, and (``save="trajectory"`` or ``"both"``) the trajectories.
+
+    ===================  ===============  =======================================================
+    field                shape            meaning
+    ===================  ===============  =======================================================
+    metrics              (N, 9, 3)|None   :data:`~cyltrack.sim.engine.BATCH_METRICS` per rollout
+                                          and joint over t ≥ window_start (NaN if it diverged)
+    status               (N, 4)           rows recorded, diverged (0/1), joint (1-3), reason code
+    divergence_time      (N,)             s; NaN where the rollout did not diverge
+    divergence_reason    N strings        "" where it did not
+    plants, seeds        N each           each rollout's plant and seed
+    disturbance_scale    (N, 3)           each rollout's per-joint multiplier on the disturbance
+    t, q_d               (n+1,), (n+1,3)  the grid and the shared reference
+    trajectories         dict|None        q, qd, tau, tau_cmd: (N, n+1, 3) each (rows past a
+                                          divergence are not valid: see :meth:`result`)
+    diag                 dict|None        the law's diag, name → (N, n+1)
+    ===================  ===============  =======================================================
+    """
+
+    metrics: FloatArray | None
+    status: Any
+    divergence_time: FloatArray
+    divergence_reason: tuple[str, ...]
+    plants: tuple[Any, ...]
+    seeds: tuple[int | None, ...]
+    disturbance_scale: FloatArray
+    window_start: float
+    config: dict[str, Any]
+    t: FloatArray
+    q_d: FloatArray
+    trajectories: dict[str, FloatArray] | None = None
+    diag: dict[str, FloatArray] | None = None
+
+    def __len__(self) -> int:
+        return int(self.status.shape[0])
+
+    @property
+    def diverged(self) -> Any:
+        """(N,) bool: which rollouts diverged."""
+        return self.status[:, 1].astype(bool)
+
+    @property
+    def divergences(self) -> list[tuple[int, Divergence]]:
+        """(rollout, :class:`Divergence`) of every rollout that diverged."""
+        return [(int(i), Divergence(time=float(self.divergence_time[i]),
+                                    joint=int(self.status[i, 2]),
+                                    reason=self.divergence_reason[i]))
+                for i in np.flatnonzero(self.diverged)]
+
+    def draws(self) -> pd.DataFrame:
+        """One row per rollout: its seed, disturbance scale and plant parameters."""
+        import pandas as pd
+
+        rows = []
+        for i, (plant, seed) in enumerate(zip(self.plants, self.seeds, strict=True)):
+            p = plant.params
+            row: dict[str, Any] = {"rollout": i, "seed": seed}
+            for j in range(3):
+                row[f"dist_scale_{j + 1}"] = float(self.disturbance_scale[i, j])
+            for name in ("m1", "m2", "m3", "I3", "payload"):
+                row[name] = float(getattr(p, name))
+            for name in ("viscous", "coulomb"):
+                for j in range(3):
+                    row[f"{name}_{j + 1}"] = float(getattr(p, name)[j])
+            rows.append(row)
+        return pd.DataFrame(rows)
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per rollout × joint: rollout, joint, the metrics, diverged, divergence_time,
+        divergence_joint, divergence_reason."""
+        import pandas as pd
+
+        from cyltrack.sim.engine import BATCH_METRICS
+
+        N = len(self)
+        rows: dict[str, Any] = {"rollout": np.repeat(np.arange(N), 3),
+                                "joint": np.tile(np.arange(1, 4), N)}
+        if self.metrics is not None:
+            for k, name in enumerate(BATCH_METRICS):
+                rows[name] = self.metrics[:, k, :].ravel()
+        div = self.diverged
+        rows["diverged"] = np.repeat(div, 3)
+        rows["divergence_time"] = np.repeat(self.divergence_time, 3)
+        rows["divergence_joint"] = np.repeat(np.where(div, self.status[:, 2], 0), 3)
+        rows["divergence_reason"] = np.repeat(list(self.divergence_reason), 3)
+        return pd.DataFrame(rows)
+
+    def result(self, i: int) -> Result:
+        """Rollout i as a :class:`Result` (needs ``save="trajectory"`` or ``"both"``)."""
+        if self.trajectories is None or self.diag is None:
+            raise ValueError("result: the batch kept no trajectories; run it with "
+                             "save='trajectory' or save='both'")
+        if not 0 <= i < len(self):
+            raise ValueError(f"result: rollout must lie in [0, {len(self)}), got {i}")
+        rows = int(self.status[i, 0])
+        s = slice(0, rows)
+        tr = self.trajectories
+        div = None
+        if self.status[i, 1]:
+            div = Divergence(time=float(self.divergence_time[i]), joint=int(self.status[i, 2]),
+                             reason=self.divergence_reason[i])
+        nan = np.full((rows, 3), np.nan)  # q̇_d, q̈_d, d are not kept per rollout
+        return Result(t=self.t[s], q=tr["q"][i, s], qd=tr["qd"][i, s], q_d=self.q_d[s],
+                      qd_d=nan, qdd_d=nan, tau=tr["tau"][i, s], tau_cmd=tr["tau_cmd"][i, s],
+                      d=nan, diag={k: v[i, s] for k, v in self.diag.items()}, divergence=div,
+                      config={**self.config, "seed": self.seeds[i],
+                              "plant": repr(self.plants[i].params)})
+
+    def plot(self, metric: str = "rmse", **kwargs: Any) -> Any:
+        """The distribution of ``metric`` per joint over the rollouts that did not diverge
+        (matplotlib figure); see cyltrack.report.figures."""
+        from cyltrack.report.figures import plot_batch
+
+        return plot_batch(self, metric, **kwargs)

@@ -4,6 +4,7 @@ is integrated by fixed-step RK4 with ``substeps`` steps per period."""
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -16,8 +17,7 @@ from cyltrack import validation as v
 from cyltrack.control.base import Controller
 from cyltrack.model.arm import CylindricalArm
 from cyltrack.sim.disturbance import Disturbance, MeasurementNoise, sample_disturbances
-from cyltrack.sim.kernel import REASONS, rollout_k
-from cyltrack.sim.lanes import aligned_rows
+from cyltrack.sim.engine import REASONS, aligned_rows, compiled, rollout_one
 from cyltrack.sim.result import Divergence, DivergenceError, Result
 from cyltrack.validation import FloatArray
 
@@ -99,7 +99,7 @@ def _bounds(bounds: dict[str, float] | None) -> FloatArray:
 
 def prepare(plant: CylindricalArm, controller: Controller, reference: Any, duration: float, *,
             q0: ArrayLike | None = None, qd0: ArrayLike | None = None, dt_control: float = 1e-3,
-            substeps: int = 1, model: CylindricalArm | None = None,
+            substeps: int = 1, nominal: CylindricalArm | None = None,
             disturbance: Disturbance | Sequence[Disturbance] | None = None,
             noise: MeasurementNoise | None = None, saturation: Any = None,
             delay_steps: int = 0, seed: int | None = None,
@@ -108,8 +108,9 @@ def prepare(plant: CylindricalArm, controller: Controller, reference: Any, durat
     """Validate a run and sample its inputs on the control grid (no integration)."""
     if not isinstance(plant, CylindricalArm):
         raise ValueError(f"plant: expected CylindricalArm, got {type(plant).__name__}")
-    if model is not None and not isinstance(model, CylindricalArm):
-        raise ValueError(f"model: expected CylindricalArm or None, got {type(model).__name__}")
+    if nominal is not None and not isinstance(nominal, CylindricalArm):
+        raise ValueError(f"nominal: expected CylindricalArm or None, got "
+                         f"{type(nominal).__name__}")
     if not isinstance(controller, Controller):
         raise ValueError(f"controller: expected a cyltrack.control controller, got "
                          f"{type(controller).__name__}")
@@ -134,7 +135,7 @@ def prepare(plant: CylindricalArm, controller: Controller, reference: Any, durat
         Nq = Nqd = np.zeros((0, 3))
     else:
         Nq, Nqd = noise.sample(n + 1, rng_n)
-    nominal = model if model is not None else plant
+    nominal = nominal if nominal is not None else plant
     tau_limit = _saturation(saturation, plant)
     bnd = _bounds(bounds)
     dist_list = ([] if disturbance is None else
@@ -163,7 +164,8 @@ def prepare(plant: CylindricalArm, controller: Controller, reference: Any, durat
 
 def simulate(plant: CylindricalArm, controller: Controller, reference: Any, duration: float, *,
              q0: ArrayLike | None = None, qd0: ArrayLike | None = None,
-             dt_control: float = 1e-3, substeps: int = 1, model: CylindricalArm | None = None,
+             dt_control: float = 1e-3, substeps: int = 1, nominal: CylindricalArm | None = None,
+             model: CylindricalArm | None = None,
              disturbance: Disturbance | Sequence[Disturbance] | None = None,
              noise: MeasurementNoise | None = None, saturation: Any = None,
              delay_steps: int = 0, on_divergence: str = "stop", seed: int | None = None,
@@ -171,56 +173,64 @@ def simulate(plant: CylindricalArm, controller: Controller, reference: Any, dura
              disturbance_scale: ArrayLike | None = None) -> Result:
     """Run ``controller`` on ``plant`` tracking ``reference`` for ``duration`` seconds.
 
-    ``model`` is the controller's nominal arm (default: the plant itself); the law never sees the
-    plant. The initial state defaults to the reference's start, at rest. ``saturation`` is None
+    ``nominal`` is the controller's nominal arm, the model it is given (default: the plant
+    itself, an exact model); the law never sees the plant. ``model=`` is its deprecated name.
+    The initial state defaults to the reference's start, at rest. ``saturation`` is None
     (none), ``"arm"`` (the plant's ``tau_max``) or three limits. ``disturbance_scale`` multiplies
     the sampled disturbance per joint (what a batch varies). ``seed`` seeds the disturbance
     and noise generators (``SeedSequence(seed).spawn(2)``). ``on_divergence="stop"`` returns a
     flagged, truncated result; ``"raise"`` raises :class:`DivergenceError`.
     """
+    if model is not None:
+        if nominal is not None:
+            raise ValueError("nominal: give nominal= or its deprecated name model=, not both")
+        warnings.warn("simulate(model=...) is deprecated: use nominal=", DeprecationWarning,
+                      stacklevel=2)
+        nominal = model
     if on_divergence not in ("stop", "raise"):
         raise ValueError(f"on_divergence: must be 'stop' or 'raise', got {on_divergence!r}")
     prep = prepare(plant, controller, reference, duration, q0=q0, qd0=qd0,
-                   dt_control=dt_control, substeps=substeps, model=model,
+                   dt_control=dt_control, substeps=substeps, nominal=nominal,
                    disturbance=disturbance, noise=noise, saturation=saturation,
                    delay_steps=delay_steps, seed=seed, bounds=bounds,
                    disturbance_scale=disturbance_scale)
-    nominal = model if model is not None else plant
-    return run_prepared(plant, controller, nominal, prep, on_divergence=on_divergence)
+    return run_prepared(plant, controller, nominal if nominal is not None else plant, prep,
+                        on_divergence=on_divergence)
 
 
 def run_prepared(plant: CylindricalArm, controller: Controller, nominal: CylindricalArm,
                  prep: Prepared, *, on_divergence: str = "stop") -> Result:
     n1 = prep.t.shape[0]
-    # every row up to the last recorded one is written by the kernel; the rest is cut off
-    outs = [np.empty((n1, 3)) for _ in range(4)]
     nd = len(controller.diag_names)
-    diag = np.empty((n1, nd))
-    status = np.zeros(4, dtype=np.int64)
+    # the engine with one lane, saving the trajectory; every row up to the last recorded one is
+    # written by it, the rest is cut off
+    rec = [np.empty((1, n1, 3)) for _ in range(4)]
+    rec_diag = np.empty((1, n1, nd))
+    status = np.zeros((1, 4), dtype=np.int64)
     # one lane: the law's state is (1, n_s), on a cache line as in a batch
     state0 = np.asarray(controller.initial_state(nominal.params, prep.dt), dtype=np.float64)
     state = aligned_rows(1, state0.shape[0])
     state[0] = state0
-    rollout_k(controller.law, plant.pack().copy(), nominal.pack().copy(),  # type: ignore[call-arg]
-              controller.gains.pack(), state,
-              prep.dt, prep.substeps, prep.Qd, prep.Qdd, prep.Qddd, prep.D, prep.Nq, prep.Nqd,
-              prep.tau_limit, prep.delay, prep.q0, prep.qd0, prep.bounds, *outs, diag, status)
-    rows = int(status[0])
+    noise = (prep.Nq[None], prep.Nqd[None]) if prep.Nq.shape[0] else (np.zeros((0, n1, 3)),) * 2
+    compiled(rollout_one)(
+        controller.law, plant.pack()[None].copy(), 0, 1, nominal.pack().copy(),
+        controller.gains.pack(), state, prep.dt, prep.substeps, (prep.Qd, prep.Qdd, prep.Qddd),
+        prep.D[None], np.ones((1, 3)), noise, prep.tau_limit, prep.delay, prep.q0, prep.qd0,
+        prep.bounds, nd, 0, np.zeros((0, 9, 3)), status, tuple(rec), rec_diag)
+    rows = int(status[0, 0])
     divergence = None
-    if status[1]:
-        divergence = Divergence(time=float(prep.t[min(rows, n1 - 1)]), joint=int(status[2]),
-                                reason=REASONS[int(status[3])])
+    if status[0, 1]:
+        divergence = Divergence(time=float(prep.t[min(rows, n1 - 1)]), joint=int(status[0, 2]),
+                                reason=REASONS[int(status[0, 3])])
         if on_divergence == "raise":
             raise DivergenceError(divergence)
     s = slice(0, rows)
-    q, qd, tau, cmd = (o[s] for o in outs)
+    q, qd, tau, cmd = (o[0, s] for o in rec)
     delta_inputs = None
     if controller.delta_form is not None:
         delta_inputs = (plant.pack(), nominal.pack(), controller.gains.pack(),
                         controller.delta_form == "printed")
     return Result(t=prep.t[s], q=q, qd=qd, q_d=prep.Qd[s], qd_d=prep.Qdd[s], qdd_d=prep.Qddd[s],
                   tau=tau, tau_cmd=cmd, d=prep.D[s],
-                  diag={name: diag[s, i] for i, name in enumerate(controller.diag_names)},
+                  diag={name: rec_diag[0, s, i] for i, name in enumerate(controller.diag_names)},
                   divergence=divergence, config=prep.config, delta_inputs=delta_inputs)
-
-

@@ -182,7 +182,7 @@ def run_chunk(task: ChunkTask) -> pd.DataFrame:
         df = simulate_batch([d.plant for d in draws], ctrl, sc.reference, task.duration,
                             seeds=[d.sim_seed for d in draws],
                             disturbance_scale=np.array([[d.dist_scale] * 3 for d in draws]),
-                            window_start=task.window_start, **bkw, **kw)
+                            window_start=task.window_start, **bkw, **kw).to_frame()
     df["rollout"] = df["rollout"].to_numpy() + task.start
     rows = pd.DataFrame([d.row() for d in draws]).loc[df["rollout"] - task.start]
     df = pd.concat([df, rows.reset_index(drop=True)], axis=1)

@@ -1,18 +1,10 @@
-"""The compiled closed loop: sample, control (zero-order hold), integrate (RK4), check.
+"""The single-rollout loop as it was before the one engine (cyltrack 0.1.0's
+``sim/kernel.py``: ``rollout_core``), kept here as the reference ``bench_sim.py`` times the
+engine's one-lane instantiation against. Not used by the package.
 
-One control period k (t_k = k·dt):
-
-1. record the true state (q_k, q̇_k); stop if it is non-finite or beyond ``bounds``;
-2. the law sees the measured state q_k + n_q[k], q̇_k + n_q̇[k] and the reference at t_k, and
-   writes the commanded torque; stop if it is non-finite or beyond ``bounds``;
-3. the command computed ``delay`` periods earlier (zero before the first one) is clipped to
-   ``±tau_limit`` (``inf`` = no saturation) and held over [t_k, t_k+1);
-4. the plant M q̈ + C q̇ + G + F = τ + d[k] is integrated with ``substeps`` classical RK4 steps
-   (d is the disturbance sampled at t_k, held like τ).
-
-The law is called once per period, at t_0 … t_{n−1}, on one lane (its arrays are (3, 1),
-``state`` is (1, n_s)); the last sample (t_n) repeats the last command. ``status`` = [rows
-recorded, diverged (0/1), joint (1-3, 0 = none), reason code].
+Its semantics are the engine's for one lane (the same checks, delay line, saturation, noise and
+last-sample rule, the same RK4 on ``accel_s``), so the two give the same trajectory bit for bit
+(``bench_sim.py`` checks it).
 """
 
 from __future__ import annotations
@@ -20,20 +12,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, types
+from numba import njit
 
-from cyltrack.control.abi import LAW_TYPE
 from cyltrack.model.dynamics import accel_s
-
-#: reason codes in ``status[3]``
-REASONS = {
-    0: "",
-    1: "non-finite state",
-    2: "|q| beyond its bound",
-    3: "|qd| beyond its bound",
-    4: "non-finite torque command",
-    5: "|tau| command beyond its bound",
-}
 
 
 @njit(cache=True, inline="always")
@@ -151,22 +132,3 @@ def rollout_core(law, p_plant, p_model, gains, state, dt, substeps, Qd, Qdd, Qdd
         for i in range(nd):
             out_diag[k, i] = diag[i, 0]
         _rk4(p_plant, q, qd, u, h, substeps)
-
-
-_V = types.float64[::1]
-_M = types.float64[:, ::1]
-_M3 = types.float64[:, :, ::1]
-
-ROLLOUT_SIGNATURE = types.void(
-    LAW_TYPE, _V, _V, _V, _M, types.float64, types.int64, _M, _M, _M, _M, _M, _M, _V,
-    types.int64, _V, _V, _V, _M, _M, _M, _M, _M, types.int64[::1])
-
-
-@njit(ROLLOUT_SIGNATURE, cache=True)
-def rollout_k(law, p_plant, p_model, gains, state, dt, substeps, Qd, Qdd, Qddd, D, Nq, Nqd,
-              tau_limit, delay, q0, qd0, bounds, out_q, out_qd, out_tau, out_cmd, out_diag,
-              status):
-    """One rollout into caller-provided buffers (see the module docstring)."""
-    rollout_core(law, p_plant, p_model, gains, state, dt, substeps, Qd, Qdd, Qddd, D, Nq, Nqd,
-                 tau_limit, delay, q0, qd0, bounds, out_q, out_qd, out_tau, out_cmd, out_diag,
-                 status)

@@ -1,0 +1,560 @@
+"""The closed loop, once: sample, control (zero-order hold), integrate (RK4), check, save.
+
+One source, :func:`_run`, advances ``L`` closed loops (*lanes*) in lockstep. It is compiled
+twice, with ``L`` a constant: :func:`rollout_one` (L = 1: a single rollout, ``cyltrack.simulate``)
+and :func:`rollout_group` (L = :data:`LANES`: a group of a batch, ``cyltrack.simulate_batch``).
+What a run saves is an argument, as diffrax's ``SaveAt``: the trajectory (``rec_*`` arrays with
+one row per rollout, or none), the metrics accumulated as the run goes (``out_metrics``, or
+none), or both.
+
+One control period k (t_k = k·dt), for every live lane:
+
+1. stop the lane if its true state (q_k, q̇_k) is non-finite or beyond ``bounds``; record it;
+2. the law sees the measured state q_k + n_q[k], q̇_k + n_q̇[k] and the reference at t_k and
+   writes the commanded torque, once for all lanes (the lane ABI of
+   :mod:`cyltrack.control.abi`); stop a lane whose command is non-finite or beyond ``bounds``;
+3. the command computed ``delay`` periods earlier (zero before the first) is clipped to
+   ``±tau_limit`` (``inf``: no saturation) and held over [t_k, t_k+1), plus the disturbance
+   d[k] · scale;
+4. the plant M q̈ + C q̇ + G + F = τ + d is integrated by ``substeps`` classical RK4 steps
+   (:func:`rk4_step`, one pass over the lanes that LLVM vectorises across lanes).
+
+The law runs at t_0 … t_{n−1}; the last sample t_n repeats the last command. A lane that stops
+is flagged with its period, joint and reason (``status`` row: rows recorded, diverged, joint
+1-3, reason code of :data:`REASONS`) and idles: its plant is parked at rest with zero input, so
+its arithmetic stays finite, while the other lanes go on. A group of fewer than L rollouts (the
+ragged end of a batch) fills the spare lanes with idle copies of its first rollout.
+
+Every lane performs the same IEEE-754 operations in the same order whatever L and whatever lane
+it is in (numba compiles without fast-math here, so LLVM neither reassociates nor contracts into
+FMA; vector ``add``/``mul``/``div`` round each element as their scalar forms do): rollout i of a
+batch equals the single rollout with the same inputs bit for bit. Divisions follow IEEE
+(``error_model="numpy"``): a ZeroDivisionError branch per division would keep the lane loops
+from vectorising, and a division by zero gives a non-finite state, which is flagged.
+
+The lanes' state is a *bank* ``S``: one flat array of :data:`NROWS` rows of L (row r, lane l at
+r·L + l): the packed plant parameters (rows ``ROW_P`` + the ``P_*`` layout of
+:mod:`cyltrack.model.params`), the state θ1, q2, q3, θ̇1, q̇2, q̇3 (``ROW_X``), the held input
+(``ROW_U``: applied torque plus disturbance), the applied torque (``ROW_T``) and the metric sums
+(``ROW_ACC``). Rows a constant L apart let LLVM prove them disjoint, so the lane loops vectorise
+without run-time alias checks.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit, prange, types
+
+from cyltrack.control.abi import LAW_TYPE
+from cyltrack.model.dynamics import accel_s
+from cyltrack.model.params import P_COUL, P_SIZE
+
+#: rollouts a batch advances together. LLVM vectorises a loop over lanes of constant length
+#: (the plant integration, the checks, the metrics) and a law's loop over its lanes 4 (AVX2) or
+#: 8 (AVX-512) wide, interleaved; 32 lanes let each run as whole vectors (``python
+#: benchmarks/bench_sim.py`` measures it). A group's bank is ~17 KB.
+LANES = 32
+
+#: bytes of a cache line: :func:`aligned_rows` starts a law's state on one
+CACHE_LINE = 64
+
+#: reason codes in a ``status`` row
+REASONS = {
+    0: "",
+    1: "non-finite state",
+    2: "|q| beyond its bound",
+    3: "|qd| beyond its bound",
+    4: "non-finite torque command",
+    5: "|tau| command beyond its bound",
+}
+
+#: the metrics the engine accumulates, per joint, over samples w0 … n (rows of ``out_metrics``)
+BATCH_METRICS = ("rmse", "max_abs_error", "iae", "ise", "itae", "control_energy", "rms_tau",
+                 "peak_tau", "chattering")
+
+#: rows of a bank: plant parameters, state, held input, applied torque, then the running sums of
+#: the metrics, for joint j at ROW_ACC + j·ACC_N + ACC_*
+ROW_P = 0
+ROW_X = ROW_P + P_SIZE
+ROW_U = ROW_X + 6
+ROW_T = ROW_U + 3
+ROW_ACC = ROW_T + 3
+ACC_SE, ACC_ST2, ACC_MX, ACC_PK, ACC_IA, ACC_ISQ, ACC_ITA, ACC_EN, ACC_TV = range(9)
+ACC_A, ACC_E2, ACC_TA, ACC_U2, ACC_U = range(9, 14)  # the previous sample's terms
+ACC_N = 14
+NROWS = ROW_ACC + 3 * ACC_N
+
+if P_SIZE != 14:  # pragma: no cover - _plant below reads the 14 packed parameters by position
+    raise ImportError(f"cyltrack.sim.engine: _plant reads 14 packed parameters, P_SIZE = {P_SIZE}")
+
+
+@njit(cache=True)
+def aligned_rows(rows, cols):
+    """An uninitialised (rows, cols) C-contiguous float64 array whose data starts on a
+    :data:`CACHE_LINE` boundary (and so does every row when cols is a multiple of 8).
+
+    For a law's state: a vector load that straddles two cache lines costs about two, and numpy
+    and numba align arrays to 16 or 32 bytes only (``python benchmarks/bench_network.py``
+    compares the two).
+    """
+    buf = np.empty(rows * cols + CACHE_LINE // 8)
+    k = ((-buf.ctypes.data) % CACHE_LINE) // 8
+    return buf[k:k + rows * cols].reshape((rows, cols))
+
+
+def bank(P: np.ndarray, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """The flat bank of L lanes from packed plants ``P`` (L, P_SIZE), states ``X`` (L, 6) and
+    inputs ``U`` (L, 3): row r of the stacked transposes at r·L … r·L + L − 1 (the other rows 0).
+    """
+    L = np.shape(P)[0]
+    shapes = {"P": (P, P_SIZE), "X": (X, 6), "U": (U, 3)}
+    for name, (a, w) in shapes.items():
+        if np.shape(a) != (L, w):
+            raise ValueError(f"{name}: expected shape ({L}, {w}), got {np.shape(a)}")
+    S = np.zeros(NROWS * L)
+    S[:(ROW_T) * L] = np.concatenate([np.asarray(P, dtype=np.float64).T,
+                                      np.asarray(X, dtype=np.float64).T,
+                                      np.asarray(U, dtype=np.float64).T]).ravel()
+    return S
+
+
+@njit(cache=True, inline="always")
+def _at(L, row, lane):
+    return row * L + lane
+
+
+@njit(cache=True, inline="always")
+def _plant(S, L, lane):
+    # the lane's packed parameters as a tuple: values in registers for accel_s
+    b = ROW_P * L + lane
+    return (S[b], S[b + L], S[b + 2 * L], S[b + 3 * L], S[b + 4 * L], S[b + 5 * L],
+            S[b + 6 * L], S[b + 7 * L], S[b + 8 * L], S[b + 9 * L], S[b + 10 * L],
+            S[b + 11 * L], S[b + 12 * L], S[b + 13 * L])
+
+
+@njit(cache=True, inline="always")
+def rk4_step(p, x1, x2, x3, v1, v2, v3, u1, u2, u3, h, coulomb):
+    """One classical RK4 step of length h of the plant ``p`` (packed parameters, array or tuple)
+    from (q, q̇) under the held input u; returns the new (q1, q2, q3, q̇1, q̇2, q̇3).
+
+    θ1 and q2 never enter M, C or G: only q3 is carried through the stages. ``coulomb`` as in
+    :func:`cyltrack.model.dynamics.accel_s`.
+    """
+    hh = 0.5 * h
+    a1, a2, a3 = accel_s(p, x3, v1, v2, v3, u1, u2, u3, coulomb)
+    b1, b2, b3 = v1 + hh * a1, v2 + hh * a2, v3 + hh * a3
+    c1, c2, c3 = accel_s(p, x3 + hh * v3, b1, b2, b3, u1, u2, u3, coulomb)
+    d1, d2, d3 = v1 + hh * c1, v2 + hh * c2, v3 + hh * c3
+    e1, e2, e3 = accel_s(p, x3 + hh * b3, d1, d2, d3, u1, u2, u3, coulomb)
+    f1, f2, f3 = v1 + h * e1, v2 + h * e2, v3 + h * e3
+    g1, g2, g3 = accel_s(p, x3 + h * d3, f1, f2, f3, u1, u2, u3, coulomb)
+    return (x1 + h / 6.0 * (v1 + 2.0 * b1 + 2.0 * d1 + f1),
+            x2 + h / 6.0 * (v2 + 2.0 * b2 + 2.0 * d2 + f2),
+            x3 + h / 6.0 * (v3 + 2.0 * b3 + 2.0 * d3 + f3),
+            v1 + h / 6.0 * (a1 + 2.0 * c1 + 2.0 * e1 + g1),
+            v2 + h / 6.0 * (a2 + 2.0 * c2 + 2.0 * e2 + g2),
+            v3 + h / 6.0 * (a3 + 2.0 * c3 + 2.0 * e3 + g3))
+
+
+@njit(cache=True, inline="always")
+def _rk4_lane(S, L, lane, h, coulomb):
+    X = ROW_X * L + lane
+    U = ROW_U * L + lane
+    (S[X], S[X + L], S[X + 2 * L], S[X + 3 * L], S[X + 4 * L], S[X + 5 * L]) = rk4_step(
+        _plant(S, L, lane), S[X], S[X + L], S[X + 2 * L], S[X + 3 * L], S[X + 4 * L],
+        S[X + 5 * L], S[U], S[U + L], S[U + 2 * L], h, coulomb)
+
+
+@njit(cache=True, inline="always")
+def has_coulomb(S, L):
+    """Whether any lane of the bank has a non-zero Coulomb friction level (then tanh is used)."""
+    for lane in range(L):
+        for j in range(3):
+            if S[_at(L, ROW_P + P_COUL + j, lane)] != 0.0:
+                return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def rk4_lanes(S, L, h, n, coulomb):
+    """``n`` RK4 steps of length h for every lane of the bank, input held (in place)."""
+    for _ in range(n):
+        if coulomb:
+            for lane in range(L):
+                _rk4_lane(S, L, lane, h, True)
+        else:
+            # no calls, no branches: the loop LLVM vectorises across lanes
+            for lane in range(L):
+                _rk4_lane(S, L, lane, h, False)
+
+
+@njit(cache=True, inline="always")
+def accumulate_metrics(S, L, qd_k, k, w0, dt):
+    """Add sample k (k ≥ w0) of every lane to its metric sums: e = q_d − q, a = |e|, u = τ;
+    se += e², st2 += u², max |e|, max |u|, and for k > w0 the trapezoids ½dt (a + a⁻),
+    ½dt (e² + e⁻²), ½dt (t a + (t a)⁻) with t = (k − w0) dt, ½dt (u² + u⁻²), and the total
+    variation |u − u⁻| (⁻: the previous sample). ``qd_k``: q_d at t_k (3-tuple)."""
+    later = k > w0
+    for j in range(3):
+        b = ROW_ACC + j * ACC_N
+        qdj = qd_k[j]
+        for lane in range(L):
+            e = qdj - S[_at(L, ROW_X + j, lane)]
+            a = abs(e)
+            u = S[_at(L, ROW_T + j, lane)]
+            S[_at(L, b + ACC_SE, lane)] += e * e
+            S[_at(L, b + ACC_ST2, lane)] += u * u
+            mx = S[_at(L, b + ACC_MX, lane)]
+            S[_at(L, b + ACC_MX, lane)] = a if a > mx else mx
+            pk = S[_at(L, b + ACC_PK, lane)]
+            S[_at(L, b + ACC_PK, lane)] = abs(u) if abs(u) > pk else pk
+            ta = (k - w0) * dt * a
+            if later:
+                S[_at(L, b + ACC_IA, lane)] += 0.5 * dt * (a + S[_at(L, b + ACC_A, lane)])
+                S[_at(L, b + ACC_ISQ, lane)] += 0.5 * dt * (e * e + S[_at(L, b + ACC_E2, lane)])
+                S[_at(L, b + ACC_ITA, lane)] += 0.5 * dt * (ta + S[_at(L, b + ACC_TA, lane)])
+                S[_at(L, b + ACC_EN, lane)] += 0.5 * dt * (u * u + S[_at(L, b + ACC_U2, lane)])
+                S[_at(L, b + ACC_TV, lane)] += abs(u - S[_at(L, b + ACC_U, lane)])
+            S[_at(L, b + ACC_A, lane)] = a
+            S[_at(L, b + ACC_E2, lane)] = e * e
+            S[_at(L, b + ACC_TA, lane)] = ta
+            S[_at(L, b + ACC_U2, lane)] = u * u
+            S[_at(L, b + ACC_U, lane)] = u
+
+
+@njit(cache=True, inline="always")
+def finish_metrics(S, L, lane, m, dt, out):
+    """out (9, 3) ← the metrics (:data:`BATCH_METRICS`) of one lane from its sums over m
+    samples."""
+    dur = (m - 1) * dt
+    for j in range(3):
+        b = ROW_ACC + j * ACC_N
+        out[0, j] = math.sqrt(S[_at(L, b + ACC_SE, lane)] / m)
+        out[1, j] = S[_at(L, b + ACC_MX, lane)]
+        out[2, j] = S[_at(L, b + ACC_IA, lane)]
+        out[3, j] = S[_at(L, b + ACC_ISQ, lane)]
+        out[4, j] = S[_at(L, b + ACC_ITA, lane)]
+        out[5, j] = S[_at(L, b + ACC_EN, lane)]
+        out[6, j] = math.sqrt(S[_at(L, b + ACC_ST2, lane)] / m)
+        out[7, j] = S[_at(L, b + ACC_PK, lane)]
+        out[8, j] = S[_at(L, b + ACC_TV, lane)] / dur if dur > 0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def trajectory_metrics(dt, w0, q, Qd, tau, out):
+    """out (9, 3) ← the metrics of a stored trajectory over samples w0 … N−1, by the engine's
+    own accumulator (one lane): what a batch gives for the same rollout, bit for bit."""
+    S = np.zeros(NROWS)
+    for k in range(w0, q.shape[0]):
+        for j in range(3):
+            S[ROW_X + j] = q[k, j]
+            S[ROW_T + j] = tau[k, j]
+        accumulate_metrics(S, 1, (Qd[k, 0], Qd[k, 1], Qd[k, 2]), k, w0, dt)
+    finish_metrics(S, 1, 0, q.shape[0] - w0, dt, out)
+
+
+@njit(cache=True, inline="always")
+def _finite_within(x, bound):
+    # |x| ≤ bound and x finite, without a branch (x − x is 0 exactly when x is finite)
+    return (abs(x) <= bound) & (x - x == 0.0)
+
+
+@njit(cache=True, inline="always")
+def _state_suspect(S, L, alive, bounds, flag):
+    """flag[lane] ← 1 where a live lane's state breaks a check (any order); returns how many.
+    A branch-free pass over lanes: the joint and reason of a flagged lane are then found in
+    the checks' order by :func:`_check_state`."""
+    n = 0
+    for lane in range(L):
+        ok = True
+        for j in range(3):
+            ok = ok & _finite_within(S[_at(L, ROW_X + j, lane)], bounds[j])
+            ok = ok & _finite_within(S[_at(L, ROW_X + 3 + j, lane)], bounds[3 + j])
+        f = alive[lane] & (not ok)
+        flag[lane] = f
+        n += f
+    return n
+
+
+@njit(cache=True, inline="always")
+def _check_state(S, L, lane, bounds):
+    """(joint, reason) of the first state check the lane breaks: joints in order, each
+    finiteness, then |q|, then |q̇|."""
+    for j in range(3):
+        qj = S[_at(L, ROW_X + j, lane)]
+        vj = S[_at(L, ROW_X + 3 + j, lane)]
+        if not (math.isfinite(qj) and math.isfinite(vj)):
+            return j, 1
+        if abs(qj) > bounds[j]:
+            return j, 2
+        if abs(vj) > bounds[3 + j]:
+            return j, 3
+    return -1, 0
+
+
+@njit(cache=True, inline="always")
+def _command_suspect(cmd, L, alive, bounds, flag):
+    """As :func:`_state_suspect` for the commands cmd (3, L)."""
+    n = 0
+    for lane in range(L):
+        ok = True
+        for j in range(3):
+            ok = ok & _finite_within(cmd[j, lane], bounds[6 + j])
+        f = alive[lane] & (not ok)
+        flag[lane] = f
+        n += f
+    return n
+
+
+@njit(cache=True, inline="always")
+def _check_command(cmd, L, lane, bounds):
+    """(joint, reason) of the first command check the lane breaks."""
+    for j in range(3):
+        if not math.isfinite(cmd[j, lane]):
+            return j, 4
+        if abs(cmd[j, lane]) > bounds[6 + j]:
+            return j, 5
+    return -1, 0
+
+
+@njit(cache=True, inline="always")
+def _stop(S, L, lane, status, i, k, j, reason):
+    # flag rollout i, and park its lane at rest with zero input
+    status[i, 0], status[i, 1], status[i, 2], status[i, 3] = k, 1, j + 1, reason
+    for c in range(6):
+        S[_at(L, ROW_X + c, lane)] = 0.0
+    for c in range(3):
+        S[_at(L, ROW_U + c, lane)] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale, noise,
+         tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec, rec_diag):
+    """Rollouts ``first … first+count−1`` (1 ≤ count ≤ L) in L lanes (see the module docstring).
+
+    ========================  =================  ==============================================
+    argument                  shape              meaning
+    ========================  =================  ==============================================
+    law                       LAW_TYPE           the compiled law (:mod:`cyltrack.control.abi`)
+    P                         (N, P_SIZE)        every rollout's packed plant
+    p_model, gains            (P_SIZE,), (n_g,)  the law's nominal model and gains (shared)
+    state                     (L, n_s)           the lanes' law state, initialised by the caller
+    dt, substeps              —                  control period (s), RK4 steps per period
+    ref = (Qd, Qdd, Qddd)     (n+1, 3) each      the reference on the grid (shared)
+    D, Dscale                 (N or 1, n+1, 3),  each rollout's disturbance (or one shared),
+                              (N, 3)             multiplied per joint by its scale as applied
+    noise = (Nq, Nqd)         (N or 0, n+1, 3)   measurement noise (0 rows: none)
+    tau_limit, delay          (3,), —            saturation (inf: none), delay in periods
+    q0, qd0, bounds           (3,), (3,), (9,)   initial state; |q|, |q̇|, |τ| bounds
+    nd, w0                    —                  the law's diag width; first metric sample
+    out_metrics               (N or 0, 9, 3)     saved metrics (0 rows: not saved; NaN for a
+                                                 stopped rollout or < 2 samples)
+    status                    (N, 4)             rows recorded, diverged, joint, reason
+    rec = (q, q̇, τ, τ_cmd)    (N or 0, n+1, 3)   saved trajectory (0 rows: not saved): true
+                              each               state, applied and commanded torque
+    rec_diag                  (N or 0, n+1, nd)  the law's diag per period
+    ========================  =================  ==============================================
+
+    (Tuples keep the argument count within 30: CPython 3.11 passes more through a tuple, which
+    numba cannot inline.)
+    """
+    Qd, Qdd, Qddd = ref
+    Nq, Nqd = noise
+    rec_q, rec_qd, rec_tau, rec_cmd = rec
+    n = Qd.shape[0] - 1
+    shared_d = D.shape[0] == 1
+    noisy = Nq.shape[0] > 0
+    record = rec_q.shape[0] > 0
+    metrics = out_metrics.shape[0] > 0
+    S = np.zeros(NROWS * L)
+    alive = np.zeros(L, dtype=np.bool_)
+    flag = np.zeros(L, dtype=np.bool_)
+    diag = np.zeros((nd, L))
+    buf = np.zeros((delay + 1, 3, L))
+    qm = np.empty((3, L))
+    qdm = np.empty((3, L))
+    cmd = np.zeros((3, L))
+    rd = np.empty(3)
+    rdd = np.empty(3)
+    rddd = np.empty(3)
+    src = np.empty(L, dtype=np.int64)  # the rollout each lane runs (spare lanes: the first)
+    dsc = np.empty((3, L))
+    for lane in range(L):
+        src[lane] = first + lane if lane < count else first
+        for j in range(3):
+            dsc[j, lane] = Dscale[src[lane], j]
+        for c in range(P_SIZE):
+            S[_at(L, ROW_P + c, lane)] = P[src[lane], c]
+        for j in range(3):
+            S[_at(L, ROW_X + j, lane)] = q0[j]
+            S[_at(L, ROW_X + 3 + j, lane)] = qd0[j]
+        alive[lane] = lane < count
+    for lane in range(count):
+        status[first + lane, 0] = n + 1
+        status[first + lane, 1] = 0
+        status[first + lane, 2] = 0
+        status[first + lane, 3] = 0
+    coulomb = has_coulomb(S, L)
+    h = dt / substeps
+    nalive = count
+    for k in range(n + 1):
+        # 1. stop a lane whose true state is non-finite or beyond its bound; record the rest
+        if _state_suspect(S, L, alive, bounds, flag) > 0:
+            for lane in range(L):
+                if flag[lane]:
+                    j, reason = _check_state(S, L, lane, bounds)
+                    _stop(S, L, lane, status, first + lane, k, j, reason)
+                    alive[lane] = False
+                    nalive -= 1
+        if nalive == 0:
+            break
+        if record:
+            for lane in range(count):
+                i = first + lane
+                for j in range(3):
+                    rec_q[i, k, j] = S[_at(L, ROW_X + j, lane)]
+                    rec_qd[i, k, j] = S[_at(L, ROW_X + 3 + j, lane)]
+        if k == n:  # the last sample repeats the last applied torque (ROW_T holds it, or 0)
+            if record:
+                for lane in range(count):
+                    i = first + lane
+                    for j in range(3):
+                        rec_tau[i, k, j] = S[_at(L, ROW_T + j, lane)]
+                        rec_cmd[i, k, j] = cmd[j, lane]
+                    for r in range(nd):
+                        rec_diag[i, k, r] = diag[r, lane]
+            if metrics and k >= w0:
+                accumulate_metrics(S, L, (Qd[k, 0], Qd[k, 1], Qd[k, 2]), k, w0, dt)
+            break
+        # 2. the law, once for every lane, on the measured states
+        for j in range(3):
+            for lane in range(L):
+                qm[j, lane] = S[_at(L, ROW_X + j, lane)]
+                qdm[j, lane] = S[_at(L, ROW_X + 3 + j, lane)]
+        if noisy:
+            for j in range(3):
+                for lane in range(L):
+                    qm[j, lane] = qm[j, lane] + Nq[src[lane], k, j]
+                    qdm[j, lane] = qdm[j, lane] + Nqd[src[lane], k, j]
+        for j in range(3):
+            rd[j] = Qd[k, j]
+            rdd[j] = Qdd[k, j]
+            rddd[j] = Qddd[k, j]
+        law(k * dt, dt, qm, qdm, rd, rdd, rddd, gains, p_model, state, cmd, diag)
+        if _command_suspect(cmd, L, alive, bounds, flag) > 0:
+            for lane in range(L):
+                if flag[lane]:
+                    j, reason = _check_command(cmd, L, lane, bounds)
+                    _stop(S, L, lane, status, first + lane, k, j, reason)
+                    alive[lane] = False
+                    nalive -= 1
+        # 3. delay line, saturation, disturbance; a stopped lane gets zero input
+        slot = k % (delay + 1)
+        old = (k + 1) % (delay + 1)
+        for j in range(3):
+            lim = tau_limit[j]
+            for lane in range(L):
+                buf[slot, j, lane] = cmd[j, lane]
+            for lane in range(L):
+                a = buf[old, j, lane]
+                if a > lim:
+                    a = lim
+                elif a < -lim:
+                    a = -lim
+                d = (D[0, k, j] if shared_d else D[src[lane], k, j]) * dsc[j, lane]
+                S[_at(L, ROW_T + j, lane)] = a
+                S[_at(L, ROW_U + j, lane)] = a + d if alive[lane] else 0.0
+        if record:
+            for lane in range(count):
+                i = first + lane
+                for j in range(3):
+                    rec_tau[i, k, j] = S[_at(L, ROW_T + j, lane)]
+                    rec_cmd[i, k, j] = cmd[j, lane]
+                for r in range(nd):
+                    rec_diag[i, k, r] = diag[r, lane]
+        if metrics and k >= w0:
+            accumulate_metrics(S, L, (Qd[k, 0], Qd[k, 1], Qd[k, 2]), k, w0, dt)
+        # 4. every lane's plant over the period (stopped lanes too: finite, and never read)
+        rk4_lanes(S, L, h, substeps, coulomb)
+    if metrics:
+        m = n + 1 - w0
+        for lane in range(count):
+            i = first + lane
+            if alive[lane] and m >= 2:
+                finish_metrics(S, L, lane, m, dt, out_metrics[i])
+            else:
+                for r in range(out_metrics.shape[1]):
+                    for j in range(3):
+                        out_metrics[i, r, j] = np.nan
+
+
+def _one(law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale, noise,
+         tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec, rec_diag):
+    _run(1, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale, noise,
+         tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec, rec_diag)
+
+
+def _group(law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale, noise,
+           tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec, rec_diag):
+    _run(LANES, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale, noise,
+         tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec, rec_diag)
+
+
+# the two instantiations of _run; dispatchers without a signature compile nothing at import
+rollout_one = njit(cache=True, error_model="numpy")(_one)
+rollout_group = njit(cache=True, error_model="numpy")(_group)
+
+
+def _batch(law, P, p_model, gains, state0, dt, substeps, ref, D, Dscale, noise, tau_limit,
+           delay, q0, qd0, bounds, nd, w0, nblocks, out_metrics, status, rec, rec_diag):
+    N = P.shape[0]
+    groups = (N + LANES - 1) // LANES
+    ns = state0.shape[0]
+    # groups of LANES rollouts (the last one possibly ragged) in ``nblocks`` contiguous blocks
+    for b in prange(nblocks):
+        state = aligned_rows(LANES, ns)
+        for g in range(b * groups // nblocks, (b + 1) * groups // nblocks):
+            for lane in range(LANES):
+                state[lane, :] = state0
+            first = g * LANES
+            rollout_group(law, P, first, min(LANES, N - first), p_model, gains, state, dt,
+                          substeps, ref, D, Dscale, noise, tau_limit, delay, q0, qd0, bounds, nd,
+                          w0, out_metrics, status, rec, rec_diag)
+
+
+batch_rollouts = njit(cache=True, error_model="numpy", parallel=True)(_batch)
+
+_V = types.float64[::1]
+_M = types.float64[:, ::1]
+_M3 = types.float64[:, :, ::1]
+_I = types.int64
+
+#: the engine's signature (the law a first-class function value: compiled once for every law)
+ENGINE_SIGNATURE = types.void(
+    LAW_TYPE, _M, _I, _I, _V, _V, _M, types.float64, _I, types.UniTuple(_M, 3), _M3, _M,
+    types.UniTuple(_M3, 2), _V, _I, _V, _V, _V, _I, _I, _M3, types.int64[:, ::1],
+    types.UniTuple(_M3, 4), _M3)
+BATCH_SIGNATURE = types.void(
+    LAW_TYPE, _M, _V, _V, _V, types.float64, _I, types.UniTuple(_M, 3), _M3, _M,
+    types.UniTuple(_M3, 2), _V, _I, _V, _V, _V, _I, _I, _I, _M3, types.int64[:, ::1],
+    types.UniTuple(_M3, 4), _M3)
+
+
+def compiled(dispatcher: Any) -> Any:
+    """``dispatcher`` (:data:`rollout_one`, :data:`rollout_group` or :data:`batch_rollouts`)
+    compiled to its signature, on first use rather than at import (from the disk cache when it
+    holds it); then frozen, so a law is converted to the signature, never compiled anew."""
+    if not hasattr(dispatcher, "signatures"):  # NUMBA_DISABLE_JIT=1: plain Python
+        return dispatcher
+    if not dispatcher.signatures:
+        sig = BATCH_SIGNATURE if dispatcher is batch_rollouts else ENGINE_SIGNATURE
+        dispatcher.compile(sig)
+        dispatcher.disable_compile()
+    return dispatcher
+
+
+#: what a run can keep
+SAVE = ("trajectory", "metrics", "both")
