@@ -39,4 +39,4 @@ def test_the_python_example_runs() -> None:
     code = _block("## Python", "python")
     namespace: dict[str, object] = {}
     exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102 - our own README
-    assert namespace["batch"].shape == (3000, 15)  # type: ignore[attr-defined]
+    assert namespace["batch"].to_frame().shape == (3000, 15)  # type: ignore[attr-defined]

@@ -40,7 +40,7 @@ class SmallScenario:
     vary: Any = None
 
     def run_kwargs(self) -> dict[str, Any]:
-        return {"q0": None, "model": self.model, "disturbance": self.disturbance}
+        return {"q0": None, "nominal": self.model, "disturbance": self.disturbance}
 
 
 SC = SmallScenario()
