@@ -6,6 +6,8 @@ kept as audited variants (see ``cyltrack audit``).
 
 from importlib.metadata import PackageNotFoundError, version
 
+# first: it keys numba's on-disk cache to this package's source before any compiled module loads
+from cyltrack import _cache  # noqa: F401  # isort: skip
 from cyltrack import control, metrics, reference
 from cyltrack.model import ArmParameters, CylindricalArm, PaperArm
 from cyltrack.sim import DivergenceError, Result, simulate

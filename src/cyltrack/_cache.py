@@ -1,0 +1,168 @@
+"""Points numba's on-disk cache at a directory keyed by this package's source.
+
+numba checks a cached function against its own source file only, yet the machine code it stores
+has the globals it read frozen in: constants and inlined functions from *other* modules. Edit
+``PAD`` in ``control/rbf.py`` and every cached kernel that inlined it keeps the old value. So
+``cyltrack/__init__`` imports this module before any module with compiled code, and it sets
+``numba.config.CACHE_DIR`` (read when each cached dispatcher is created) to
+``<base>/numba-<key>``, where ``key`` hashes every ``.py`` file of the package and its version:
+an edit anywhere in the package selects a new, empty directory; an unchanged tree (and every
+worker process importing it) reuses its own.
+
+``<base>`` is the first of: ``$CYLTRACK_CACHE_DIR``; ``<numba's cache dir>/cyltrack`` when the
+user set one (``NUMBA_CACHE_DIR``: their choice of place is kept, the key still added);
+``$XDG_CACHE_HOME/cyltrack``; ``~/.cache/cyltrack``. When it cannot be written, a private
+directory under the system temp dir; when that fails too, numba's default is left, with a warning.
+Each import marks its directory as used and removes sibling ``numba-<key>`` directories unused for
+:data:`PRUNE_AFTER_DAYS` days; errors there are ignored (a removed directory only means a
+recompile).
+
+``CACHE_DIR`` is process-wide, so cached functions defined later in the process (a user's law
+given to ``compile_law`` too) are stored under the key as well; numba still checks their own file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import re
+import shutil
+import stat
+import tempfile
+import time
+import warnings
+from collections.abc import Iterator, Mapping
+from importlib.metadata import PackageNotFoundError, version
+from typing import Any
+
+from numba.core import config as _numba_config
+
+# numba makes its settings at run time from the environment: mypy sees none of them
+config: Any = _numba_config
+
+#: sibling cache directories unused for this long are removed
+PRUNE_AFTER_DAYS = 14
+
+_KEYED = re.compile(r"numba-[0-9a-f]{16}")
+
+
+def package_sources(package_dir: str) -> list[tuple[str, str]]:
+    """``(relative path with '/', absolute path)`` of every ``.py`` file, in sorted order."""
+    found: list[tuple[str, str]] = []
+    for dirpath, dirnames, filenames in os.walk(package_dir):
+        dirnames[:] = [d for d in dirnames if d != "__pycache__"]
+        rel = os.path.relpath(dirpath, package_dir).replace(os.sep, "/")
+        prefix = "" if rel == "." else rel + "/"
+        found += [(prefix + f, os.path.join(dirpath, f)) for f in filenames if f.endswith(".py")]
+    return sorted(found)
+
+
+def source_key(package_dir: str, package_version: str) -> str:
+    """16 hex digits that change when any ``.py`` file under ``package_dir`` (its bytes or its
+    path) or the version changes."""
+    h = hashlib.sha256(package_version.encode() + b"\0")
+    for rel, path in package_sources(package_dir):
+        with open(path, "rb") as f:
+            data = f.read()
+        # the path and the length delimit each file, so no two trees hash the same stream
+        h.update(rel.encode() + b"\0" + len(data).to_bytes(8, "little") + data)
+    return h.hexdigest()[:16]
+
+
+def cache_base(environ: Mapping[str, str], numba_cache_dir: str) -> str:
+    """The directory the keyed cache directories live in (see the module docstring)."""
+    if environ.get("CYLTRACK_CACHE_DIR"):
+        return environ["CYLTRACK_CACHE_DIR"]
+    if numba_cache_dir:
+        return os.path.join(numba_cache_dir, "cyltrack")
+    xdg = environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(xdg, "cyltrack")
+
+
+def _writable_dir(path: str) -> bool:
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:
+        return False
+    return os.access(path, os.W_OK | os.X_OK)
+
+
+def _private_temp_base() -> str | None:
+    """A per-user directory under the temp dir that only this user can write, else None.
+
+    numba's cache files are pickles: a directory someone else could write to would let them
+    run code in this process, so a shared temp dir is used only if we own it, mode 0700.
+    """
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    path = os.path.join(tempfile.gettempdir(), f"cyltrack-cache-{uid if uid is not None else 'u'}")
+    try:
+        os.makedirs(path, mode=0o700, exist_ok=True)
+        st = os.lstat(path)
+    except OSError:
+        return None
+    owned = uid is None or st.st_uid == uid
+    private = stat.S_ISDIR(st.st_mode) and not st.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
+    return path if owned and private and os.access(path, os.W_OK | os.X_OK) else None
+
+
+def _candidate_bases(environ: Mapping[str, str], numba_cache_dir: str) -> Iterator[str]:
+    yield cache_base(environ, numba_cache_dir)
+    temp = _private_temp_base()  # only made when the first choice failed
+    if temp is not None:
+        yield temp
+
+
+def prune(base: str, keep: str, now: float, max_age_s: float) -> list[str]:
+    """Remove the ``numba-<key>`` directories in ``base`` other than ``keep`` whose mtime is
+    older than ``max_age_s``; return those removed. Never raises."""
+    removed: list[str] = []
+    try:
+        entries = list(os.scandir(base))
+    except OSError:
+        return removed
+    for entry in entries:
+        if entry.name == keep or not _KEYED.fullmatch(entry.name):
+            continue
+        try:
+            if not entry.is_dir(follow_symlinks=False):
+                continue
+            if now - entry.stat(follow_symlinks=False).st_mtime < max_age_s:
+                continue
+            shutil.rmtree(entry.path)
+            removed.append(entry.path)
+        except OSError:
+            continue
+    return removed
+
+
+def _package_version() -> str:
+    try:
+        return version("cyltrack")
+    except PackageNotFoundError:  # running from a source tree
+        return "0.0.0+unknown"
+
+
+def configure(environ: Mapping[str, str], numba_cache_dir: str) -> str | None:
+    """Set ``numba.config.CACHE_DIR`` to this package's keyed directory; return it (None when no
+    writable place was found and numba's default is left). ``numba_cache_dir`` is the user's
+    own setting, read before this module changed it."""
+    name = "numba-" + source_key(os.path.dirname(os.path.abspath(__file__)), _package_version())
+    for base in _candidate_bases(environ, numba_cache_dir):
+        keyed = os.path.join(base, name)
+        if _writable_dir(keyed):
+            break
+    else:
+        warnings.warn("cyltrack: no writable cache directory; numba's default cache is used, "
+                      "which can serve code compiled from an older cyltrack (see CONTRIBUTING.md)",
+                      RuntimeWarning, stacklevel=2)
+        return None
+    with contextlib.suppress(OSError):
+        os.utime(keyed)  # marks the directory as used, for other trees' pruning
+    prune(base, name, time.time(), PRUNE_AFTER_DAYS * 86400.0)
+    config.CACHE_DIR = keyed
+    return keyed
+
+
+#: the directory numba caches compiled code in for this process (None: numba's default)
+CACHE_DIR = configure(os.environ, config.CACHE_DIR)
