@@ -148,6 +148,7 @@ def test_cache_base_order() -> None:
     assert _cache.cache_base({"XDG_CACHE_HOME": "/x"}, "/n") == os.path.join("/n", "cyltrack")
     assert _cache.cache_base({"XDG_CACHE_HOME": "/x"}, "") == os.path.join("/x", "cyltrack")
     assert _cache.cache_base({}, "") == os.path.join(home, ".cache", "cyltrack")
+    assert _cache.cache_base({"CYLTRACK_CACHE_DIR": "rel"}, "") == os.path.abspath("rel")
 
 
 def test_prune_removes_only_old_sibling_keys(tmp_path: Path) -> None:

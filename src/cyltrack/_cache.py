@@ -71,13 +71,16 @@ def source_key(package_dir: str, package_version: str) -> str:
 
 
 def cache_base(environ: Mapping[str, str], numba_cache_dir: str) -> str:
-    """The directory the keyed cache directories live in (see the module docstring)."""
+    """The directory the keyed cache directories live in (see the module docstring), absolute:
+    worker processes started elsewhere must find the same one."""
     if environ.get("CYLTRACK_CACHE_DIR"):
-        return environ["CYLTRACK_CACHE_DIR"]
-    if numba_cache_dir:
-        return os.path.join(numba_cache_dir, "cyltrack")
-    xdg = environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(xdg, "cyltrack")
+        base = environ["CYLTRACK_CACHE_DIR"]
+    elif numba_cache_dir:
+        base = os.path.join(numba_cache_dir, "cyltrack")
+    else:
+        xdg = environ.get("XDG_CACHE_HOME") or os.path.join("~", ".cache")
+        base = os.path.join(xdg, "cyltrack")
+    return os.path.abspath(os.path.expanduser(base))
 
 
 def _writable_dir(path: str) -> bool:
