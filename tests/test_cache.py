@@ -7,8 +7,10 @@ in, on a copy of the package: numba's own cache keeps the old value (it only che
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
+import pkgutil
 import shutil
 import subprocess
 import sys
@@ -128,9 +130,14 @@ def test_key_changes_with_any_source_file_only(tmp_path: Path) -> None:
 
 
 def test_every_compiled_function_of_the_package_uses_the_keyed_cache() -> None:
-    """``_cache`` ran before any compiled module was imported (``cyltrack/__init__``'s order)."""
+    """``_cache`` ran before any compiled module was imported (``cyltrack/__init__``'s order),
+    and modules loaded later (``import cyltrack`` loads them on first use) use the key too."""
     if _cache.CACHE_DIR is None:
         pytest.skip("no writable cache directory here: numba's default is in use")
+    import cyltrack
+
+    for info in pkgutil.walk_packages(cyltrack.__path__, "cyltrack."):
+        importlib.import_module(info.name)
     assert numba.config.CACHE_DIR == _cache.CACHE_DIR
     paths = {name: obj.stats.cache_path
              for mod_name, mod in list(sys.modules.items())

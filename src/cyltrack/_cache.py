@@ -19,6 +19,12 @@ recompile).
 
 ``CACHE_DIR`` is process-wide, so cached functions defined later in the process (a user's law
 given to ``compile_law`` too) are stored under the key as well; numba still checks their own file.
+
+numba is not imported here (``import cyltrack`` stays cheap): the keyed directory goes into the
+environment, ``NUMBA_CACHE_DIR``, which numba reads when it is imported and again whenever it
+reloads its settings, and into ``numba.config`` when numba is loaded already. Processes started
+from this one inherit it, and ``CYLTRACK_CACHE_DIR`` (set to the base when unset), so a worker
+running another cyltrack source keys its own directory under the same base.
 """
 
 from __future__ import annotations
@@ -29,17 +35,13 @@ import os
 import re
 import shutil
 import stat
+import sys
 import tempfile
 import time
 import warnings
 from collections.abc import Iterator, Mapping
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any
-
-from numba.core import config as _numba_config
-
-# numba makes its settings at run time from the environment: mypy sees none of them
-config: Any = _numba_config
 
 #: sibling cache directories unused for this long are removed
 PRUNE_AFTER_DAYS = 14
@@ -147,9 +149,10 @@ def _package_version() -> str:
 
 
 def configure(environ: Mapping[str, str], numba_cache_dir: str) -> str | None:
-    """Set ``numba.config.CACHE_DIR`` to this package's keyed directory; return it (None when no
+    """Point numba's cache at this package's keyed directory and return it (None when no
     writable place was found and numba's default is left). ``numba_cache_dir`` is the user's
-    own setting, read before this module changed it."""
+    own setting, read before this module changed it; ``environ`` is updated when it is
+    ``os.environ`` (see the module docstring)."""
     name = "numba-" + source_key(os.path.dirname(os.path.abspath(__file__)), _package_version())
     for base in _candidate_bases(environ, numba_cache_dir):
         keyed = os.path.join(base, name)
@@ -163,9 +166,24 @@ def configure(environ: Mapping[str, str], numba_cache_dir: str) -> str | None:
     with contextlib.suppress(OSError):
         os.utime(keyed)  # marks the directory as used, for other trees' pruning
     prune(base, name, time.time(), PRUNE_AFTER_DAYS * 86400.0)
-    config.CACHE_DIR = keyed
+    if environ is os.environ:
+        os.environ["NUMBA_CACHE_DIR"] = keyed
+        os.environ.setdefault("CYLTRACK_CACHE_DIR", base)
+    config = _numba_config()
+    if config is not None:
+        config.CACHE_DIR = keyed
     return keyed
 
 
+def _numba_config() -> Any:
+    """numba's settings when numba is loaded, else None (it then reads the environment)."""
+    return sys.modules.get("numba.core.config")
+
+
+def _user_numba_cache_dir() -> str:
+    config = _numba_config()
+    return str(config.CACHE_DIR) if config is not None else os.environ.get("NUMBA_CACHE_DIR", "")
+
+
 #: the directory numba caches compiled code in for this process (None: numba's default)
-CACHE_DIR = configure(os.environ, config.CACHE_DIR)
+CACHE_DIR = configure(os.environ, _user_numba_cache_dir())
