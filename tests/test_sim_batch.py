@@ -234,7 +234,7 @@ def _assert_batch_equals_singles(df, plants, ctrl, **kw) -> None:  # type: ignor
 def test_a_metric_window_gives_the_single_rollouts_metrics_bit_for_bit(
         window_start: float) -> None:
     # the batch accumulates its metrics as it runs; from a window start w0 > 0 (down to the last
-    # two samples) they must still equal core_metrics over the stored single rollout
+    # two samples) they must still equal trajectory_metrics over the stored single rollout
     plants = _plants(LANES + 1, seed=4)
     ctrl = ct.control.make("smc")
     dist = Step(1, 5.0, onset=0.4)

@@ -82,9 +82,10 @@ ROW_X = ROW_P + P_SIZE
 ROW_U = ROW_X + 6
 ROW_T = ROW_U + 3
 ROW_ACC = ROW_T + 3
-ACC_SE, ACC_ST2, ACC_MX, ACC_PK, ACC_IA, ACC_ISQ, ACC_ITA, ACC_EN, ACC_TV = range(9)
-ACC_A, ACC_E2, ACC_TA, ACC_U2, ACC_U = range(9, 14)  # the previous sample's terms
-ACC_N = 14
+ACC_SE, ACC_ST2, ACC_MX, ACC_PK, ACC_IA, ACC_ITA, ACC_TV = range(7)  # sums and maxima
+ACC_U = 7  # the previous sample's τ
+ACC_A0, ACC_E20, ACC_U20 = range(8, 11)  # the first sample's |e|, e², τ² (for the trapezoids)
+ACC_N = 11
 NROWS = ROW_ACC + 3 * ACC_N
 
 if P_SIZE != 14:  # pragma: no cover - _plant below reads the 14 packed parameters by position
@@ -193,14 +194,23 @@ def rk4_lanes(S, L, h, n, coulomb):
 
 @njit(cache=True, inline="always")
 def accumulate_metrics(S, L, qd_k, k, w0, dt):
-    """Add sample k (k ≥ w0) of every lane to its metric sums: e = q_d − q, a = |e|, u = τ;
-    se += e², st2 += u², max |e|, max |u|, and for k > w0 the trapezoids ½dt (a + a⁻),
-    ½dt (e² + e⁻²), ½dt (t a + (t a)⁻) with t = (k − w0) dt, ½dt (u² + u⁻²), and the total
-    variation |u − u⁻| (⁻: the previous sample). ``qd_k``: q_d at t_k (3-tuple)."""
-    later = k > w0
+    """Add sample k (k ≥ w0) of every lane to its metric sums: with e = q_d − q, a = |e|,
+    u = τ and t = (k − w0) dt, Σ e², Σ u², max |e|, max |u|, Σ a, Σ t a and the total variation
+    Σ |u − u⁻| (⁻: the previous sample); the first sample's a, e², u² are kept for the
+    trapezoids (:func:`finish_metrics`). ``qd_k``: q_d at t_k (3-tuple)."""
+    first = k == w0
     for j in range(3):
         b = ROW_ACC + j * ACC_N
         qdj = qd_k[j]
+        if first:  # once per run: the trapezoids' first terms, and u⁻ = u so Σ|u − u⁻| += 0
+            for lane in range(L):
+                e = qdj - S[_at(L, ROW_X + j, lane)]
+                u = S[_at(L, ROW_T + j, lane)]
+                S[_at(L, b + ACC_A0, lane)] = abs(e)
+                S[_at(L, b + ACC_E20, lane)] = e * e
+                S[_at(L, b + ACC_U20, lane)] = u * u
+                S[_at(L, b + ACC_U, lane)] = u
+        tk = (k - w0) * dt
         for lane in range(L):
             e = qdj - S[_at(L, ROW_X + j, lane)]
             a = abs(e)
@@ -211,34 +221,32 @@ def accumulate_metrics(S, L, qd_k, k, w0, dt):
             S[_at(L, b + ACC_MX, lane)] = a if a > mx else mx
             pk = S[_at(L, b + ACC_PK, lane)]
             S[_at(L, b + ACC_PK, lane)] = abs(u) if abs(u) > pk else pk
-            ta = (k - w0) * dt * a
-            if later:
-                S[_at(L, b + ACC_IA, lane)] += 0.5 * dt * (a + S[_at(L, b + ACC_A, lane)])
-                S[_at(L, b + ACC_ISQ, lane)] += 0.5 * dt * (e * e + S[_at(L, b + ACC_E2, lane)])
-                S[_at(L, b + ACC_ITA, lane)] += 0.5 * dt * (ta + S[_at(L, b + ACC_TA, lane)])
-                S[_at(L, b + ACC_EN, lane)] += 0.5 * dt * (u * u + S[_at(L, b + ACC_U2, lane)])
-                S[_at(L, b + ACC_TV, lane)] += abs(u - S[_at(L, b + ACC_U, lane)])
-            S[_at(L, b + ACC_A, lane)] = a
-            S[_at(L, b + ACC_E2, lane)] = e * e
-            S[_at(L, b + ACC_TA, lane)] = ta
-            S[_at(L, b + ACC_U2, lane)] = u * u
+            S[_at(L, b + ACC_IA, lane)] += a
+            S[_at(L, b + ACC_ITA, lane)] += tk * a
+            S[_at(L, b + ACC_TV, lane)] += abs(u - S[_at(L, b + ACC_U, lane)])
             S[_at(L, b + ACC_U, lane)] = u
 
 
 @njit(cache=True, inline="always")
-def finish_metrics(S, L, lane, m, dt, out):
-    """out (9, 3) ← the metrics (:data:`BATCH_METRICS`) of one lane from its sums over m
-    samples."""
+def finish_metrics(S, L, lane, qd_last, m, dt, out):
+    """out (9, 3) ← the metrics (:data:`BATCH_METRICS`) of one lane from its sums over the m
+    samples w0 … w0 + m − 1, the last of which is the lane's current state and torque
+    (``qd_last``: q_d there). The integrals are trapezoids: dt (Σ y − (y_first + y_last)/2)."""
     dur = (m - 1) * dt
     for j in range(3):
         b = ROW_ACC + j * ACC_N
-        out[0, j] = math.sqrt(S[_at(L, b + ACC_SE, lane)] / m)
+        e = qd_last[j] - S[_at(L, ROW_X + j, lane)]
+        u = S[_at(L, ROW_T + j, lane)]
+        se = S[_at(L, b + ACC_SE, lane)]
+        st2 = S[_at(L, b + ACC_ST2, lane)]
+        out[0, j] = math.sqrt(se / m)
         out[1, j] = S[_at(L, b + ACC_MX, lane)]
-        out[2, j] = S[_at(L, b + ACC_IA, lane)]
-        out[3, j] = S[_at(L, b + ACC_ISQ, lane)]
-        out[4, j] = S[_at(L, b + ACC_ITA, lane)]
-        out[5, j] = S[_at(L, b + ACC_EN, lane)]
-        out[6, j] = math.sqrt(S[_at(L, b + ACC_ST2, lane)] / m)
+        out[2, j] = dt * (S[_at(L, b + ACC_IA, lane)] - 0.5 * (S[_at(L, b + ACC_A0, lane)]
+                                                               + abs(e)))
+        out[3, j] = dt * (se - 0.5 * (S[_at(L, b + ACC_E20, lane)] + e * e))
+        out[4, j] = dt * (S[_at(L, b + ACC_ITA, lane)] - 0.5 * (dur * abs(e)))
+        out[5, j] = dt * (st2 - 0.5 * (S[_at(L, b + ACC_U20, lane)] + u * u))
+        out[6, j] = math.sqrt(st2 / m)
         out[7, j] = S[_at(L, b + ACC_PK, lane)]
         out[8, j] = S[_at(L, b + ACC_TV, lane)] / dur if dur > 0 else 0.0
 
@@ -253,7 +261,8 @@ def trajectory_metrics(dt, w0, q, Qd, tau, out):
             S[ROW_X + j] = q[k, j]
             S[ROW_T + j] = tau[k, j]
         accumulate_metrics(S, 1, (Qd[k, 0], Qd[k, 1], Qd[k, 2]), k, w0, dt)
-    finish_metrics(S, 1, 0, q.shape[0] - w0, dt, out)
+    last = q.shape[0] - 1
+    finish_metrics(S, 1, 0, (Qd[last, 0], Qd[last, 1], Qd[last, 2]), q.shape[0] - w0, dt, out)
 
 
 @njit(cache=True, inline="always")
@@ -484,7 +493,8 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
         for lane in range(count):
             i = first + lane
             if alive[lane] and m >= 2:
-                finish_metrics(S, L, lane, m, dt, out_metrics[i])
+                finish_metrics(S, L, lane, (Qd[n, 0], Qd[n, 1], Qd[n, 2]), m, dt,
+                               out_metrics[i])
             else:
                 for r in range(out_metrics.shape[1]):
                     for j in range(3):
