@@ -15,13 +15,16 @@ argument  shape       meaning
 ========  ==========  ============================================================================
 t         scalar      time of this control period's sample, s
 dt        scalar      control period, s (laws that integrate their state use it)
-q, qd     (3,)        measured joint positions and velocities [θ1 rad, q2 m, q3 m] and rates
-q_d …     (3,)        desired position, velocity, acceleration at t
-gains     (n_g,)      the law's gains, packed by its frozen gains dataclass (``Gains.pack()``)
+q, qd     (3, L)      measured joint positions and velocities [θ1 rad, q2 m, q3 m] and rates,
+                      lane l in column l
+q_d …     (3,)        desired position, velocity, acceleration at t (shared by the lanes)
+gains     (n_g,)      the law's gains, packed by its frozen gains dataclass (``Gains.pack()``;
+                      a law reads them at offsets derived from the fields, ``Gains.offsets``)
 model     (14,)       the controller's *nominal* arm, ``ArmParameters.pack()`` (never the plant)
-state     (n_s,)      memory the law owns and updates in place (integrals, NN weights, scratch)
-tau_out   (3,)        written by the law: the commanded torque [N·m, N, N]
-diag      (n_d,)      written by the law: what it reports (s, τ_NN, ‖W‖ …), stored per period
+state     (L, n_s)    memory the law owns and updates in place (integrals, NN weights), lane l
+                      in row l
+tau_out   (3, L)      written by the law: the commanded torque [N·m, N, N], lane l in column l
+diag      (n_d, L)    written by the law: what it reports (s, τ_NN, ‖W‖ …), stored per period
 ========  ==========  ============================================================================
 
 All arrays are C-contiguous float64. A law is a plain Python function compiled with
@@ -80,3 +83,10 @@ def _fixed_tuple_compiled(a: Any, n: Any) -> Any:
         return to_fixed_tuple(a, n)  # type: ignore[call-arg]
 
     return impl
+
+
+@njit(cache=True, inline="always")
+def triple(a: Any, i: int) -> tuple[float, float, float]:
+    """(a[i], a[i + 1], a[i + 2]): a per-joint gain at offset ``i`` of the packed gains, read
+    once before a law's loop over lanes (values in registers, as :func:`fixed_tuple`)."""
+    return (a[i], a[i + 1], a[i + 2])

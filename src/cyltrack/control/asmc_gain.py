@@ -35,7 +35,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from cyltrack.control.abi import compile_law
+from cyltrack.control.abi import compile_law, triple
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.sliding import SWITCHES, sliding_terms, switch
 from cyltrack.model.params import ArmParameters
@@ -66,21 +66,26 @@ class AdaptiveGainSMCGains(Gains):
                                  f"{self.k0[j]}")
 
 
+G_LAM, G_KD, G_EPS, G_SWITCH, G_GAMMA, G_SIGMA, G_K_MIN, G_K_MAX = AdaptiveGainSMCGains.offsets(
+    "lam", "kd", "eps", "switch", "gamma", "sigma", "k_min", "k_max")
+
+
 @compile_law
 def asmc_gain_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
+    lam = triple(gains, G_LAM)
     for lane in range(q.shape[1]):
-        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, lane, q_d, qd_d,
-                                               qdd_d, False)
+        s1, s2, s3, m1, m2, m3 = sliding_terms(model, lam, q, qd, lane, q_d, qd_d, qdd_d, False)
         for j in range(3):
             sj = s1 if j == 0 else (s2 if j == 1 else s3)
             mj = m1 if j == 0 else (m2 if j == 1 else m3)
             K = state[lane, j]
-            tau_out[j, lane] = mj + gains[3 + j] * sj + K * switch(sj, gains[9], gains[6 + j])
+            tau_out[j, lane] = (mj + gains[G_KD + j] * sj
+                                + K * switch(sj, gains[G_SWITCH], gains[G_EPS + j]))
             diag[j, lane] = sj
             diag[3 + j, lane] = K
-            k = K + dt * (gains[10 + j] * abs(sj) - gains[13] * K)
-            lo = gains[17 + j]
-            hi = gains[20 + j]
+            k = K + dt * (gains[G_GAMMA + j] * abs(sj) - gains[G_SIGMA] * K)
+            lo = gains[G_K_MIN + j]
+            hi = gains[G_K_MAX + j]
             state[lane, j] = lo if k < lo else (hi if k > hi else k)
 
 

@@ -37,7 +37,7 @@ gamma      (3,)   torque/(φ·s) per s   (3e3, 3e4, 3e4): from a scan on the mis
                                        implicit leakage Γ = 1e5, b = 4 is stable and better
                                        there still (RMSE ×(11, 52, 62) lower than the network
                                        off, against ×(2.7, 30, 31)); not yet re-tuned
-n_centres  —      —                    50
+n_centres  —      —                    50 (an integer; stored rounded up to a multiple of 32)
 width      —      —                    b = 3.0 on the normalised inputs (broad features: with
                                        b = 1 in 9-D almost no centre is near the state)
 robust     —      —                    "e-mod"
@@ -48,7 +48,7 @@ q_c, q_s   (3,)   rad, m               centre (0, 0.375, 0.6), scale (π, 0.35, 
                                        physical workspace maps to [−1, 1]
 qd_s       (3,)   rad/s, m/s           (2, 1, 1)
 s_s        (3,)   rad/s, m/s           (1, 1, 1)
-seed       —      —                    0: the centres' Latin hypercube
+seed       —      —                    0 (an integer): the centres' Latin hypercube
 =========  =====  ===================  =========================================================
 
 diag: s1-s3, tau_nn1-tau_nn3, W_norm (Frobenius).
@@ -60,20 +60,23 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from cyltrack.control.abi import compile_law
+from cyltrack.control.abi import compile_law, triple
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.rbf import NN_DIAG, network_lanes, network_scales, nn_state, padded
+from cyltrack.control.rbf import (
+    NN_DIAG,
+    SCALES_FIELDS,
+    network_lanes,
+    network_layout,
+    network_scales,
+    nn_state,
+    padded,
+)
 from cyltrack.control.sliding import SWITCHES
-from cyltrack.control.smc import smc_lanes
+from cyltrack.control.smc import SMC_FIELDS, smc_lanes
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
 
 ROBUST = ("none", "sigma", "e-mod", "projection")
-
-# gains layout (pack order = field order): lam, k, kd, eps, switch at 0 … 12 are smc's layout,
-# which smc_lanes reads
-G_GAMMA, G_NC, G_B, G_ROB, G_KAPPA, G_SIGMA, G_WMAX = 13, 16, 17, 18, 19, 20, 21
-G_QC, G_QS, G_QDS, G_SS = 22, 25, 28, 31
 
 
 @dataclass(frozen=True)
@@ -84,7 +87,7 @@ class ASMCNNGains(Gains):
     eps: Triple = (0.01, 0.01, 0.01)
     switch: str = "ratio"
     gamma: Triple = (3000.0, 30000.0, 30000.0)
-    n_centres: float = 50.0
+    n_centres: int = 50
     width: float = 3.0
     robust: str = "e-mod"
     kappa: float = 0.05
@@ -94,39 +97,41 @@ class ASMCNNGains(Gains):
     q_s: Triple = (math.pi, 0.35, 0.35)
     qd_s: Triple = (2.0, 1.0, 1.0)
     s_s: Triple = (1.0, 1.0, 1.0)
-    seed: float = 0.0
+    seed: int = 0
     _positive: ClassVar[tuple[str, ...]] = ("lam", "eps", "n_centres", "width", "w_max", "q_s",
                                             "qd_s", "s_s")
     _nonnegative: ClassVar[tuple[str, ...]] = ("k", "kd", "gamma", "kappa", "sigma", "seed")
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {"switch": SWITCHES, "robust": ROBUST}
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        for name in ("n_centres", "seed"):
-            val = getattr(self, name)
-            if val != int(val):
-                raise ValueError(f"ASMCNNGains.{name}: must be a whole number, got {val}")
+
+G_GAMMA, G_N_CENTRES, G_ROBUST, G_KAPPA, G_SIGMA, G_W_MAX = ASMCNNGains.offsets(
+    "gamma", "n_centres", "robust", "kappa", "sigma", "w_max")
+#: where smc_lanes and network_scales find their gains in this law's
+G_SMC = ASMCNNGains.offsets(*SMC_FIELDS)
+G_SCALES = ASMCNNGains.offsets(*SCALES_FIELDS)
 
 
 @compile_law
 def asmc_nn_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    n = padded(int(gains[G_NC]))  # the stored centre count
-    rob = int(gains[G_ROB])
-    sc = network_scales(gains, G_QC, G_B)
+    lay = network_layout(padded(int(gains[G_N_CENTRES])))
+    rob = int(gains[G_ROBUST])
+    sc = network_scales(gains, G_SCALES)
     # the SMC part for every lane (the same code as smc, vectorised across lanes): τ_m + K_D s +
     # K sw(s) into tau_out, s into diag; then each lane's network on top
-    smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
+    smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC, model, tau_out, diag)
     sigma = gains[G_SIGMA] if rob == 1 else 0.0
     kappa = gains[G_KAPPA] if rob == 2 else 0.0
-    network_lanes(state, n, sc, q, qd, dt, gains, G_GAMMA, sigma, kappa, tau_out, diag)
+    network_lanes(state, lay, sc, q, qd, dt, triple(gains, G_GAMMA), sigma, kappa, tau_out,
+                  diag)
     if rob == 3:
-        w_max = gains[G_WMAX]
+        w_max = gains[G_W_MAX]
         for lane in range(q.shape[1]):
             if diag[6, lane] > w_max:
                 scale = w_max / diag[6, lane]
-                for i in range(3 * n):
+                for i in range(lay.w, lay.w + 3 * lay.m):
                     state[lane, i] *= scale
                 diag[6, lane] = w_max
+
 
 class ASMCNN(Controller):
     """The paper's ASMC-NN, corrected (see the module docstring)."""

@@ -18,11 +18,19 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from cyltrack.control.abi import compile_law
+from cyltrack.control.abi import compile_law, triple
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.rbf import NN_DIAG, network_lanes, network_scales, nn_state, padded
+from cyltrack.control.rbf import (
+    NN_DIAG,
+    SCALES_FIELDS,
+    network_lanes,
+    network_layout,
+    network_scales,
+    nn_state,
+    padded,
+)
 from cyltrack.control.sliding import SWITCHES
-from cyltrack.control.smc_paper import smc_paper_lanes
+from cyltrack.control.smc_paper import SMC_PAPER_FIELDS, smc_paper_lanes
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
 
@@ -34,31 +42,32 @@ class ASMCNNPaperGains(Gains):
     eps: Triple = (0.01, 0.01, 0.01)
     switch: str = "ratio"
     gamma: Triple = (3000.0, 30000.0, 30000.0)
-    n_centres: float = 50.0
+    n_centres: int = 50
     width: float = 3.0
     q_c: Triple = (0.0, 0.375, 0.6)
     q_s: Triple = (math.pi, 0.35, 0.35)
     qd_s: Triple = (2.0, 1.0, 1.0)
     s_s: Triple = (1.0, 1.0, 1.0)
-    seed: float = 0.0
+    seed: int = 0
     _positive: ClassVar[tuple[str, ...]] = ("lam", "eps", "n_centres", "width", "q_s", "qd_s",
                                             "s_s")
     _nonnegative: ClassVar[tuple[str, ...]] = ("k", "gamma", "seed")
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {"switch": SWITCHES}
 
 
-# gains layout (pack order = field order): lam, k, eps, switch at 0 … 9 are smc-paper's layout,
-# which smc_paper_lanes reads
-P_GAMMA, P_NC, P_B, P_QC, P_QS, P_QDS, P_SS = 10, 13, 14, 15, 18, 21, 24
+G_GAMMA, G_N_CENTRES = ASMCNNPaperGains.offsets("gamma", "n_centres")
+#: where smc_paper_lanes and network_scales find their gains in this law's
+G_SMC_PAPER = ASMCNNPaperGains.offsets(*SMC_PAPER_FIELDS)
+G_SCALES = ASMCNNPaperGains.offsets(*SCALES_FIELDS)
 
 
 @compile_law
 def asmc_nn_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    n = padded(int(gains[P_NC]))  # the stored centre count
-    sc = network_scales(gains, P_QC, P_B)
+    lay = network_layout(padded(int(gains[G_N_CENTRES])))
+    sc = network_scales(gains, G_SCALES)
     # the printed SMC part for every lane (smc-paper's own code), then each lane's network on top
-    smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
-    network_lanes(state, n, sc, q, qd, dt, gains, P_GAMMA, 0.0, 0.0, tau_out, diag)
+    smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC_PAPER, model, tau_out, diag)
+    network_lanes(state, lay, sc, q, qd, dt, triple(gains, G_GAMMA), 0.0, 0.0, tau_out, diag)
 
 
 class ASMCNNPaper(Controller):

@@ -8,6 +8,7 @@ the law's ``diag`` outputs under the names in ``diag_names``.
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
@@ -19,13 +20,59 @@ from cyltrack.validation import FloatArray
 #: a per-joint gain (θ1, q2, q3)
 Triple = tuple[float, float, float]
 
+#: the kinds of gain field, from its annotation: the slots each takes in ``pack()``
+WIDTH = {"triple": 3, "float": 1, "int": 1, "flag": 1, "choice": 1}
+
+
+_KINDS: dict[type, dict[str, str]] = {}
+
+
+def _kinds(cls: type[Gains]) -> dict[str, str]:
+    """field → kind ("triple", "float", "int", "flag" or "choice") of a gains dataclass.
+
+    From the annotations (resolved in the class's module, so ``Triple`` is a tuple): a field in
+    ``_choices`` is a choice, a tuple a per-joint triple, ``int`` an integer, ``bool`` a flag,
+    anything else a float.
+    """
+    if cls in _KINDS:
+        return _KINDS[cls]
+    hints = typing.get_type_hints(cls)
+    kinds = {}
+    for f in fields(cls):
+        hint = hints.get(f.name)
+        if f.name in cls._choices:
+            kinds[f.name] = "choice"
+        elif hint is bool:
+            kinds[f.name] = "flag"
+        elif hint is int:
+            kinds[f.name] = "int"
+        elif typing.get_origin(hint) is tuple:
+            kinds[f.name] = "triple"
+        else:
+            kinds[f.name] = "float"
+    _KINDS[cls] = kinds
+    return kinds
+
+
+def _slots(cls: type[Gains]) -> dict[str, tuple[int, int]]:
+    """field → (offset, width) in ``cls.pack()``: the fields in declaration order."""
+    out, at = {}, 0
+    for name, kind in _kinds(cls).items():
+        out[name] = (at, WIDTH[kind])
+        at += WIDTH[kind]
+    return out
+
 
 @dataclass(frozen=True)
 class Gains:
-    """Base for frozen gain sets: per-joint gains are 3-tuples, scalars are floats.
+    """Base for frozen gain sets: per-joint gains are 3-tuples, scalars floats, counts ``int``,
+    on/off switches ``bool``, choices strings.
 
     Subclasses list their fields; ``_nonnegative`` / ``_positive`` name the fields checked.
-    ``pack()`` flattens the fields in declaration order (the layout is the field order, once).
+    ``pack()`` flattens the fields in declaration order into float64 (a per-joint field takes 3
+    slots, any other 1; a choice is packed as its index, a flag as 0 or 1): the layout is the
+    field order, once, and a compiled law reads it at offsets :meth:`offsets` derives from the
+    fields, never at numbers of its own.
     """
 
     _positive: ClassVar[tuple[str, ...]] = ()
@@ -34,40 +81,79 @@ class Gains:
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {}
 
     def __post_init__(self) -> None:
+        kinds = _kinds(type(self))
         for f in fields(self):
+            where = f"{type(self).__name__}.{f.name}"
             val = getattr(self, f.name)
-            if f.name in self._choices:
+            kind = kinds[f.name]
+            if kind == "choice":
                 if val not in self._choices[f.name]:
-                    raise ValueError(f"{type(self).__name__}.{f.name}: must be one of "
-                                     f"{list(self._choices[f.name])}, got {val!r}")
+                    raise ValueError(f"{where}: must be one of {list(self._choices[f.name])}, "
+                                     f"got {val!r}")
                 continue
-            if isinstance(val, bool):
-                object.__setattr__(self, f.name, float(val))
-                continue
-            per_joint = isinstance(f.default, tuple)
+            if kind == "flag":
+                # 0 and 1 too: what a TOML number or an older describe() (a float) gives
+                if isinstance(val, bool | np.bool_) or (
+                        isinstance(val, int | float | np.integer | np.floating) and val in (0, 1)):
+                    object.__setattr__(self, f.name, bool(val))
+                    continue
+                raise ValueError(f"{where}: expected true or false (or 1 / 0), got {val!r}")
+            if kind == "int":
+                if (isinstance(val, bool | np.bool_)
+                        or not isinstance(val, int | float | np.integer | np.floating)
+                        or not float(val).is_integer()):
+                    raise ValueError(f"{where}: expected a whole number, got {val!r}")
+                val = int(val)
+                object.__setattr__(self, f.name, val)
+            per_joint = kind == "triple"
+            want = "3 per-joint numbers (or one for all)" if per_joint else "a number"
+            # a bool is not a gain value: True would pass as 1.0, and for a per-joint field
+            # as a scalar that changes the packed layout
+            if isinstance(val, bool | np.bool_) or (
+                    per_joint and isinstance(val, tuple | list)
+                    and any(isinstance(x, bool | np.bool_) for x in val)):
+                raise ValueError(f"{where}: expected {want}, got {val!r}")
             try:
                 arr = np.asarray(val, dtype=np.float64) if not isinstance(val, str) else None
             except (TypeError, ValueError):
                 arr = None
             if per_joint and arr is not None and arr.ndim == 0:
                 arr = np.full(3, float(arr))  # one number for every joint
-            want = "3 per-joint numbers (or one for all)" if per_joint else "a number"
             if arr is None or arr.ndim != (1 if per_joint else 0) or (
                     per_joint and arr.shape[0] != 3):
-                raise ValueError(f"{type(self).__name__}.{f.name}: expected {want}, "
-                                 f"got {val!r}")
+                raise ValueError(f"{where}: expected {want}, got {val!r}")
             if not np.all(np.isfinite(arr)):
-                raise ValueError(f"{type(self).__name__}.{f.name}: must be finite, got {val!r}")
+                raise ValueError(f"{where}: must be finite, got {val!r}")
             if f.name in self._positive and np.any(arr <= 0):
-                raise ValueError(f"{type(self).__name__}.{f.name}: must be > 0, got {val!r}")
+                raise ValueError(f"{where}: must be > 0, got {val!r}")
             if f.name in self._nonnegative and np.any(arr < 0):
-                raise ValueError(f"{type(self).__name__}.{f.name}: must be >= 0, got {val!r}")
+                raise ValueError(f"{where}: must be >= 0, got {val!r}")
+            if kind == "int":
+                continue
             if arr.ndim == 1:
                 object.__setattr__(self, f.name, tuple(float(x) for x in arr))
             else:
                 object.__setattr__(self, f.name, float(arr))
 
+    @classmethod
+    def offsets(cls, *names: str) -> tuple[int, ...]:
+        """The offsets in ``pack()`` of the fields ``names``, in that order. A law module takes
+        its constants from here (``G_LAM, G_K = SMCGains.offsets("lam", "k")``), so a kernel's
+        ``gains[G_K + 1]`` is k's second joint whatever fields come before it."""
+        slots = _slots(cls)
+        for name in names:
+            if name not in slots:
+                raise ValueError(f"{cls.__name__}: no gain field {name!r}; known: "
+                                 f"{list(slots)}")
+        return tuple(slots[name][0] for name in names)
+
+    @classmethod
+    def packed_size(cls) -> int:
+        """The length of ``pack()``: n_g of the law ABI."""
+        return sum(width for _, width in _slots(cls).values())
+
     def pack(self) -> FloatArray:
+        """The gains as the float64 vector a law reads (layout: :meth:`offsets`)."""
         parts = [np.atleast_1d(np.asarray(
             self._choices[f.name].index(getattr(self, f.name)) if f.name in self._choices
             else getattr(self, f.name), dtype=np.float64)) for f in fields(self)]

@@ -33,6 +33,9 @@ class CTCGains(Gains):
     _nonnegative: ClassVar[tuple[str, ...]] = ("kp", "kv")
 
 
+G_KP, G_KV = CTCGains.offsets("kp", "kv")
+
+
 @compile_law
 def ctc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     for lane in range(q.shape[1]):
@@ -43,7 +46,8 @@ def ctc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
         f1, f2, f3 = friction_s(model, v1, v2, v3)
         b1, b2, b3 = c1 + f1, gravity2_s(model) + f2, c3 + f3
         for j in range(3):
-            a = qdd_d[j] + gains[3 + j] * (qd_d[j] - qd[j, lane]) + gains[j] * (q_d[j] - q[j, lane])
+            a = (qdd_d[j] + gains[G_KV + j] * (qd_d[j] - qd[j, lane])
+                 + gains[G_KP + j] * (q_d[j] - q[j, lane]))
             bj = b1 if j == 0 else (b2 if j == 1 else b3)
             tau_out[j, lane] = bj + (m1 if j == 0 else (m2 if j == 1 else m3)) * a
 

@@ -34,7 +34,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from cyltrack.control.abi import compile_law
+from cyltrack.control.abi import compile_law, triple
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.fuzzy import FuzzyRuleBase, fuzzy_switch
 from cyltrack.control.sliding import sliding_terms
@@ -56,12 +56,16 @@ class FSMCGains(Gains):
     _nonnegative: ClassVar[tuple[str, ...]] = ("kd", "k", "tf")
 
 
+G_LAM, G_KD, G_K, G_PHI_S, G_PHI_SD, G_TF = FSMCGains.offsets(
+    "lam", "kd", "k", "phi_s", "phi_sd", "tf")
+
+
 @compile_law
 def fsmc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    a = dt / (gains[15] + dt)
+    a = dt / (gains[G_TF] + dt)
+    lam = triple(gains, G_LAM)
     for lane in range(q.shape[1]):
-        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, lane, q_d, qd_d,
-                                               qdd_d, False)
+        s1, s2, s3, m1, m2, m3 = sliding_terms(model, lam, q, qd, lane, q_d, qd_d, qdd_d, False)
         st = state[lane]
         rules = st[_SCRATCH:]
         for j in range(3):
@@ -72,8 +76,8 @@ def fsmc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag)
             else:
                 st[3 + j] += a * ((sj - st[j]) / dt - st[3 + j])
             st[j] = sj
-            u = fuzzy_switch(sj / gains[9 + j], st[3 + j] / gains[12 + j], rules)
-            tau_out[j, lane] = mj + gains[3 + j] * sj + gains[6 + j] * u
+            u = fuzzy_switch(sj / gains[G_PHI_S + j], st[3 + j] / gains[G_PHI_SD + j], rules)
+            tau_out[j, lane] = mj + gains[G_KD + j] * sj + gains[G_K + j] * u
             diag[j, lane] = sj
             diag[3 + j, lane] = u
         st[6] = 1.0

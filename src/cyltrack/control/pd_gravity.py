@@ -34,13 +34,16 @@ class PDGravityGains(Gains):
     _nonnegative: ClassVar[tuple[str, ...]] = ("kp", "kd")
 
 
+G_KP, G_KD = PDGravityGains.offsets("kp", "kd")
+
+
 @compile_law
 def pd_gravity_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     g2 = gravity2_s(model)
     for lane in range(q.shape[1]):
         for j in range(3):
-            tau_out[j, lane] = (gains[j] * (q_d[j] - q[j, lane])
-                                + gains[3 + j] * (qd_d[j] - qd[j, lane]))
+            tau_out[j, lane] = (gains[G_KP + j] * (q_d[j] - q[j, lane])
+                                + gains[G_KD + j] * (qd_d[j] - qd[j, lane]))
         tau_out[1, lane] += g2
 
 

@@ -16,7 +16,7 @@ ki         (3,)   N·m/(rad·s), …    (400, 8000, 5000): integral time K_p/K_i
 kd         (3,)   N·m·s/rad, …      (80, 1100, 700): ζ ≈ 0.8-1 with the masses above
 tf         —      s                 0.005: derivative filter, 5 periods
 tau_max    (3,)   N·m, N            (inf, inf, inf)
-gravity    —      0/1               1: add the nominal gravity
+gravity    —      true/false        true: add the nominal gravity
 =========  =====  ================  ======================================================
 
 state: ∫e (3), ė_f (3), started flag. diag: none.
@@ -44,7 +44,7 @@ class PIDGains(Gains):
     kd: Triple = (80.0, 1100.0, 700.0)
     tf: float = 0.005
     tau_max: Triple = (math.inf, math.inf, math.inf)
-    gravity: float = 1.0
+    gravity: bool = True
     _nonnegative: ClassVar[tuple[str, ...]] = ("kp", "ki", "kd", "tf")
     _positive: ClassVar[tuple[str, ...]] = ("tau_max",)
 
@@ -62,15 +62,17 @@ class PIDGains(Gains):
         object.__setattr__(self, "tau_max", (1.0, 1.0, 1.0))
         super().__post_init__()
         object.__setattr__(self, "tau_max", tuple(float(x) for x in tm))
-        if self.gravity not in (0.0, 1.0):
-            raise ValueError(f"PIDGains.gravity: must be 0 or 1, got {self.gravity}")
+
+
+G_KP, G_KI, G_KD, G_TF, G_TAU_MAX, G_GRAVITY = PIDGains.offsets(
+    "kp", "ki", "kd", "tf", "tau_max", "gravity")
 
 
 @compile_law
 def pid_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     # state row: integral of e (0:3), filtered ė (3:6), started flag (6)
-    a = dt / (gains[9] + dt)
-    g2 = gravity2_s(model) * gains[13]
+    a = dt / (gains[G_TF] + dt)
+    g2 = gravity2_s(model) * gains[G_GRAVITY]
     for lane in range(q.shape[1]):
         for j in range(3):
             e = q_d[j] - q[j, lane]
@@ -79,10 +81,11 @@ def pid_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
                 state[lane, 3 + j] = ed
             else:
                 state[lane, 3 + j] += a * (ed - state[lane, 3 + j])
-            u = gains[j] * e + gains[3 + j] * state[lane, j] + gains[6 + j] * state[lane, 3 + j]
+            u = (gains[G_KP + j] * e + gains[G_KI + j] * state[lane, j]
+                 + gains[G_KD + j] * state[lane, 3 + j])
             if j == 1:
                 u += g2
-            lim = gains[10 + j]
+            lim = gains[G_TAU_MAX + j]
             if not ((u > lim and e > 0.0) or (u < -lim and e < 0.0)):
                 state[lane, j] += e * dt
             tau_out[j, lane] = u

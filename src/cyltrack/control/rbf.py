@@ -4,11 +4,12 @@
 
 x ∈ R⁹ is the normalised (q, q̇, s). Centres are a seeded Latin hypercube on [−1.5, 1.5]⁹ (the
 range J. Liu, *Radial Basis Function Neural Network Control for Mechanical Systems*, 2013, uses per
-input). W is stored output-major, W[i, j] at j n + i, and the centres coordinate-major, c_i[k]
-at k n + i, so that every loop runs over the centres with unit stride and vectorises. Per period
-:func:`network_lanes` forms every lane's inputs in one pass over the lanes; then per lane one pass
-over the centres gives φ (:func:`features_k`) and one over the weights gives τ_NN and the updated
-W (:func:`adapt_k`). These two are compiled with reassociation and fused multiply-add allowed
+input). A lane's network is its row of the law's state, in the blocks :class:`NetworkLayout`
+places: W output-major, W[i, j] at j m + i, and the centres coordinate-major, c_i[k] at k m + i
+(m the stored centre count), so that every loop runs over the centres with unit stride and
+vectorises. Per period and lane, :func:`network_lanes` forms the inputs, then one pass over the
+centres gives φ (:func:`features_k`) and one over the weights gives τ_NN and the updated W
+(:func:`adapt_k`). These two are compiled with reassociation and fused multiply-add allowed
 (``_FAST``) so that LLVM vectorises their sums, and with 512-bit vectors where the CPU has them;
 the order it picks is fixed in the binary, so results are deterministic and the same in a batch
 as in a single rollout.
@@ -23,6 +24,7 @@ from __future__ import annotations
 import functools
 import math
 import struct
+from typing import NamedTuple
 
 import numpy as np
 from llvmlite import ir
@@ -72,33 +74,65 @@ def padded(n):
     return -(-n // PAD) * PAD
 
 
-def nn_state(n_centres: float, seed: float) -> FloatArray:
-    """A neural law's initial state, W = 0 and seeded centres; with m = padded(n), layout
-    [W (3×m, output-major) | centres (9×m, coordinate-major) | ‖c_i‖² (m) | φ (m)], the
-    centres n … m−1 at :data:`FAR`. The squared norms are constants of the centres, stored so
-    that ‖x − c_i‖² costs one multiply-add per input (see :func:`features_k`)."""
+class NetworkLayout(NamedTuple):
+    """Where a network's blocks sit in a lane's row of the law's state, for ``m`` stored
+    (padded) centres; :func:`network_layout` builds it, compiled and in plain Python.
+
+    ======  ======  =====================================================================
+    block   length  content
+    ======  ======  =====================================================================
+    w       3 m     W, output-major: W[i, j] at w + j m + i
+    c       9 m     the centres, coordinate-major: c_i[k] at c + k m + i
+    c_sq    m       ‖c_i‖², constants of the centres (see :func:`features_k`)
+    phi     m       φ(x) of this period, from :func:`features_k` to :func:`adapt_k`
+    ======  ======  =====================================================================
+
+    ``size`` is the row's length (the end of the last block).
+    """
+
+    m: int
+    w: int
+    c: int
+    c_sq: int
+    phi: int
+    size: int
+
+
+@njit(cache=True, inline="always")
+def network_layout(m):
+    """The :class:`NetworkLayout` of a network stored with ``m`` centres (``padded(n)``)."""
+    c = 3 * m
+    c_sq = c + N_IN * m
+    phi = c_sq + m
+    return NetworkLayout(m, 0, c, c_sq, phi, phi + m)
+
+
+def nn_state(n_centres: int, seed: int) -> FloatArray:
+    """A neural law's initial state, W = 0 and seeded centres, in the blocks of
+    ``network_layout(padded(n_centres))``; the centres n … m−1 at :data:`FAR`."""
     n = int(n_centres)
-    m = int(padded(n))
-    st = np.zeros(m * 3 + m * N_IN + 2 * m)
+    lay = network_layout(int(padded(n)))
+    m = lay.m
+    st = np.zeros(lay.size)
     c = np.full((N_IN, m), FAR)
     c[:, :n] = _centres(n, int(seed)).T
-    st[3 * m:3 * m + N_IN * m] = c.ravel()
-    st[3 * m + N_IN * m:3 * m + N_IN * m + m] = np.sum(c * c, axis=0)
+    st[lay.c:lay.c + N_IN * m] = c.ravel()
+    st[lay.c_sq:lay.c_sq + m] = np.sum(c * c, axis=0)
     return st
 
 
-def weights_view(state: FloatArray, n_centres: float) -> FloatArray:
+def weights_view(state: FloatArray, n_centres: int) -> FloatArray:
     """Wᵀ (3, n) as a view into a neural law's state (row j: the weights of output j)."""
     n = int(n_centres)
-    m = int(padded(n))
-    return state[0:3 * m].reshape(3, m)[:, :n]
+    lay = network_layout(int(padded(n)))
+    return state[lay.w:lay.w + 3 * lay.m].reshape(3, lay.m)[:, :n]
 
 
-def centres_view(state: FloatArray, n_centres: float) -> FloatArray:
+def centres_view(state: FloatArray, n_centres: int) -> FloatArray:
     """The centres (9, n), coordinate-major, as a view into a neural law's state."""
     n = int(n_centres)
-    m = int(padded(n))
-    return state[3 * m:3 * m + N_IN * m].reshape(N_IN, m)[:, :n]
+    lay = network_layout(int(padded(n)))
+    return state[lay.c:lay.c + N_IN * lay.m].reshape(N_IN, lay.m)[:, :n]
 
 
 def _as_double(bits: int) -> float:
@@ -248,9 +282,9 @@ _FAST = {"contract", "reassoc"}
 
 @njit(cache=True, fastmath=_FAST)
 def features_k(state, lane, n, inv2b2, x):
-    """φ(x) into the φ block of lane ``lane``'s network (row ``lane`` of ``state``, layout of
-    :func:`nn_state`; ``n`` its stored, padded, centre count; so also below), for the normalised
-    input ``x`` (a 9-tuple).
+    """φ(x) into the φ block of lane ``lane``'s network (row ``lane`` of ``state``, blocks of
+    ``network_layout(n)``, ``n`` its stored, padded, centre count; so also below), for the
+    normalised input ``x`` (a 9-tuple).
 
     The exponent is expanded, ‖x − c_i‖²/(2b²) = (‖x‖² + ‖c_i‖²)/(2b²) + Σ_k (−x_k/b²) c_i[k]:
     ten multiply-adds per centre instead of nine subtractions and nine multiply-adds. Its
@@ -261,9 +295,8 @@ def features_k(state, lane, n, inv2b2, x):
     in registers.
     """
     _wide_vectors()
-    oc = 3 * n
-    ok = oc + N_IN * n
-    ophi = ok + n
+    lay = network_layout(n)
+    oc, ok, ophi = lay.c, lay.c_sq, lay.phi
     x0, x1, x2, x3, x4, x5, x6, x7, x8 = x
     y0 = inv2b2 * (x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3 + x4 * x4 + x5 * x5 + x6 * x6
                    + x7 * x7 + x8 * x8)
@@ -286,52 +319,56 @@ def adapt_k(state, lane, n, a, b):
     b_j φ, for the φ block :func:`features_k` left (``a``, ``b`` 3-tuples). Returns
     (τ_NN_1, τ_NN_2, τ_NN_3, ‖W‖_F²). One pass does the three outputs, so φ_i is loaded once."""
     _wide_vectors()
-    ophi = 3 * n + N_IN * n + n
+    lay = network_layout(n)
+    ow, ophi = lay.w, lay.phi
     a1, a2, a3 = a
     b1, b2, b3 = b
     t1 = t2 = t3 = w2 = 0.0
     for i in range(n):
         p = state[lane, ophi + i]
-        w = state[lane, i]
+        w = state[lane, ow + i]
         t1 += w * p
         w = a1 * w + b1 * p
-        state[lane, i] = w
+        state[lane, ow + i] = w
         w2 += w * w
-        w = state[lane, n + i]
+        w = state[lane, ow + n + i]
         t2 += w * p
         w = a2 * w + b2 * p
-        state[lane, n + i] = w
+        state[lane, ow + n + i] = w
         w2 += w * w
-        w = state[lane, 2 * n + i]
+        w = state[lane, ow + 2 * n + i]
         t3 += w * p
         w = a3 * w + b3 * p
-        state[lane, 2 * n + i] = w
+        state[lane, ow + 2 * n + i] = w
         w2 += w * w
     return t1, t2, t3, w2
 
 
+#: the gains :func:`network_scales` reads; a neural law passes their offsets in its own gains,
+#: ``G_SCALES = TheirGains.offsets(*SCALES_FIELDS)``
+SCALES_FIELDS = ("q_c", "q_s", "qd_s", "s_s", "width")
+
+
 @njit(cache=True, inline="always")
-def network_scales(gains, iqc, ib):
-    """(q_c (3), 1/q_s (3), 1/q̇_s (3), 1/s_s (3), 1/(2b²)) from gains[iqc : iqc + 12] and the
-    width b = gains[ib]: read once per law call, so each lane's inputs cost multiplications, not
-    divisions."""
+def network_scales(gains, at):
+    """(q_c (3), 1/q_s (3), 1/q̇_s (3), 1/s_s (3), 1/(2b²)) with b the width, from ``gains`` at
+    the offsets ``at`` of :data:`SCALES_FIELDS`: read once per law call, so each lane's inputs
+    cost multiplications, not divisions."""
+    o_qc, o_qs, o_qds, o_ss, o_b = at
     g = gains
-    return ((g[iqc], g[iqc + 1], g[iqc + 2]),
-            (1.0 / g[iqc + 3], 1.0 / g[iqc + 4], 1.0 / g[iqc + 5]),
-            (1.0 / g[iqc + 6], 1.0 / g[iqc + 7], 1.0 / g[iqc + 8]),
-            (1.0 / g[iqc + 9], 1.0 / g[iqc + 10], 1.0 / g[iqc + 11]),
-            0.5 / (g[ib] * g[ib]))
-
-
-#: rows of network_lanes' scratch: the inputs x (9), then a (3) and b (3) of adapt_k
-_NX = N_IN + 6
+    return ((g[o_qc], g[o_qc + 1], g[o_qc + 2]),
+            (1.0 / g[o_qs], 1.0 / g[o_qs + 1], 1.0 / g[o_qs + 2]),
+            (1.0 / g[o_qds], 1.0 / g[o_qds + 1], 1.0 / g[o_qds + 2]),
+            (1.0 / g[o_ss], 1.0 / g[o_ss + 1], 1.0 / g[o_ss + 2]),
+            0.5 / (g[o_b] * g[o_b]))
 
 
 @njit(cache=True, error_model="numpy")
-def network_lanes(state, n, sc, q, qd, dt, gains, ig, sigma, kappa, tau_out, diag):
+def network_lanes(state, lay, sc, q, qd, dt, gamma, sigma, kappa, tau_out, diag):
     """τ += τ_NN for every lane, with s read from diag[0:3], where the sliding-mode pass left
-    it; τ_NN into diag[3:6] and ‖W‖_F after the update into diag[6]. The update, per output j
-    (Γ = gains[ig : ig + 3]), is
+    it; τ_NN into diag[3:6] and ‖W‖_F after the update into diag[6]. ``lay`` is the networks'
+    :class:`NetworkLayout`, ``gamma`` the adaptation gains Γ (3-tuple). The update, per output j,
+    is
 
         W⁺ = (W + dt Γ_j φ s_j) / (1 + dt Γ_j ℓ),   ℓ = σ + κ ‖s‖
 
@@ -341,35 +378,23 @@ def network_lanes(state, n, sc, q, qd, dt, gains, ig, sigma, kappa, tau_out, dia
     one division per output, not one per weight (:func:`adapt_k` only sees a and b, so
     reassociation cannot turn the product back into a division per weight).
 
-    The inputs x = ((q − q_c)/q_s, q̇/q̇_s, s/s_s) (``sc`` from :func:`network_scales`), a and
-    b are one pass over the lanes first, which vectorises; then each lane's two passes over the
-    centres (:func:`features_k`, :func:`adapt_k`).
+    Per lane, the inputs x = ((q − q_c)/q_s, q̇/q̇_s, s/s_s) (``sc`` from
+    :func:`network_scales`), a and b are formed in registers and passed to the lane's two passes
+    over the centres (:func:`features_k`, :func:`adapt_k`): nothing is allocated per period.
     """
-    L = q.shape[1]
-    X = np.empty((_NX, L))
     qc, iqs, iqds, iss, inv2b2 = sc
-    dg1, dg2, dg3 = dt * gains[ig], dt * gains[ig + 1], dt * gains[ig + 2]
-    for lane in range(L):
+    m = lay.m
+    dg1, dg2, dg3 = dt * gamma[0], dt * gamma[1], dt * gamma[2]
+    for lane in range(q.shape[1]):
         s1, s2, s3 = diag[0, lane], diag[1, lane], diag[2, lane]
-        X[0, lane] = (q[0, lane] - qc[0]) * iqs[0]
-        X[1, lane] = (q[1, lane] - qc[1]) * iqs[1]
-        X[2, lane] = (q[2, lane] - qc[2]) * iqs[2]
-        X[3, lane] = qd[0, lane] * iqds[0]
-        X[4, lane] = qd[1, lane] * iqds[1]
-        X[5, lane] = qd[2, lane] * iqds[2]
-        X[6, lane] = s1 * iss[0]
-        X[7, lane] = s2 * iss[1]
-        X[8, lane] = s3 * iss[2]
+        x = ((q[0, lane] - qc[0]) * iqs[0], (q[1, lane] - qc[1]) * iqs[1],
+             (q[2, lane] - qc[2]) * iqs[2], qd[0, lane] * iqds[0], qd[1, lane] * iqds[1],
+             qd[2, lane] * iqds[2], s1 * iss[0], s2 * iss[1], s3 * iss[2])
         leak = sigma + kappa * math.sqrt(s1 * s1 + s2 * s2 + s3 * s3)
         a1, a2, a3 = 1.0 / (1.0 + dg1 * leak), 1.0 / (1.0 + dg2 * leak), 1.0 / (1.0 + dg3 * leak)
-        X[9, lane], X[10, lane], X[11, lane] = a1, a2, a3
-        X[12, lane], X[13, lane], X[14, lane] = dg1 * s1 * a1, dg2 * s2 * a2, dg3 * s3 * a3
-    for lane in range(L):
-        x = (X[0, lane], X[1, lane], X[2, lane], X[3, lane], X[4, lane], X[5, lane], X[6, lane],
-             X[7, lane], X[8, lane])
-        features_k(state, lane, n, inv2b2, x)
-        t1, t2, t3, w2 = adapt_k(state, lane, n, (X[9, lane], X[10, lane], X[11, lane]),
-                                 (X[12, lane], X[13, lane], X[14, lane]))
+        features_k(state, lane, m, inv2b2, x)
+        t1, t2, t3, w2 = adapt_k(state, lane, m, (a1, a2, a3),
+                                 (dg1 * s1 * a1, dg2 * s2 * a2, dg3 * s3 * a3))
         tau_out[0, lane] += t1
         tau_out[1, lane] += t2
         tau_out[2, lane] += t3

@@ -36,12 +36,10 @@ from typing import ClassVar
 
 from numba import njit
 
-from cyltrack.control.abi import compile_law, fixed_tuple
+from cyltrack.control.abi import compile_law, triple
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.sliding import SWITCHES, shared_inputs, sliding_terms, switch
 from cyltrack.model.dynamics import has_coulomb
-
-N_GAINS = 13  # lam, k, kd, eps (3 each), switch
 
 
 @dataclass(frozen=True)
@@ -56,32 +54,42 @@ class SMCGains(Gains):
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {"switch": SWITCHES}
 
 
+#: the gains :func:`smc_lanes` reads; a law that runs it passes their offsets in its own gains,
+#: ``G_SMC = TheirGains.offsets(*SMC_FIELDS)``
+SMC_FIELDS = ("lam", "k", "kd", "eps", "switch")
+G_SMC = SMCGains.offsets(*SMC_FIELDS)
+
+
 @njit(cache=True, inline="always")
-def _lanes(p, g, sw, coulomb, q, qd, rd, rv, ra, tau_out, diag):
+def _lanes(p, lam, k, kd, eps, sw, coulomb, q, qd, rd, rv, ra, tau_out, diag):
     for lane in range(q.shape[1]):
-        s1, s2, s3, m1, m2, m3 = sliding_terms(p, g, 0, q, qd, lane, rd, rv, ra, False, coulomb)
-        tau_out[0, lane] = m1 + g[6] * s1 + g[3] * switch(s1, sw, g[9])
-        tau_out[1, lane] = m2 + g[7] * s2 + g[4] * switch(s2, sw, g[10])
-        tau_out[2, lane] = m3 + g[8] * s3 + g[5] * switch(s3, sw, g[11])
+        s1, s2, s3, m1, m2, m3 = sliding_terms(p, lam, q, qd, lane, rd, rv, ra, False, coulomb)
+        tau_out[0, lane] = m1 + kd[0] * s1 + k[0] * switch(s1, sw, eps[0])
+        tau_out[1, lane] = m2 + kd[1] * s2 + k[1] * switch(s2, sw, eps[1])
+        tau_out[2, lane] = m3 + kd[2] * s3 + k[2] * switch(s3, sw, eps[2])
         diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
 
 
 @njit(cache=True, inline="always")
-def smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag):
-    """The SMC law on every lane: τ into tau_out, s into diag[0:3]. ``gains`` starts with SMC's
-    layout (lam, k, kd, eps, switch), as :class:`~cyltrack.control.asmc_nn.ASMCNNGains` does."""
+def smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, at, model, tau_out, diag):
+    """The SMC law on every lane: τ into tau_out, s into diag[0:3]. ``at`` holds the offsets of
+    :data:`SMC_FIELDS` in ``gains`` (the caller's ``G_SMC``)."""
     p, rd, rv, ra = shared_inputs(model, q_d, qd_d, qdd_d)
-    g = fixed_tuple(gains, N_GAINS)
+    o_lam, o_k, o_kd, o_eps, o_switch = at
+    # values in registers before the loop (see shared_inputs)
+    lam, k, kd, eps = (triple(gains, o_lam), triple(gains, o_k), triple(gains, o_kd),
+                       triple(gains, o_eps))
+    sw = gains[o_switch]
     # the common case, ratio switch and no Coulomb friction, as a loop without calls (vectorised)
-    if int(g[12]) == 1 and not has_coulomb(p):
-        _lanes(p, g, 1.0, False, q, qd, rd, rv, ra, tau_out, diag)
+    if int(sw) == 1 and not has_coulomb(p):
+        _lanes(p, lam, k, kd, eps, 1.0, False, q, qd, rd, rv, ra, tau_out, diag)
     else:
-        _lanes(p, g, g[12], True, q, qd, rd, rv, ra, tau_out, diag)
+        _lanes(p, lam, k, kd, eps, sw, True, q, qd, rd, rv, ra, tau_out, diag)
 
 
 @compile_law
 def smc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
+    smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC, model, tau_out, diag)
 
 
 class SMC(Controller):

@@ -27,7 +27,7 @@ from typing import ClassVar
 
 from numba import njit
 
-from cyltrack.control.abi import compile_law
+from cyltrack.control.abi import compile_law, triple
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.sliding import SWITCHES, sliding_terms, switch
 
@@ -43,23 +43,30 @@ class SMCPaperGains(Gains):
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {"switch": SWITCHES}
 
 
+#: the gains :func:`smc_paper_lanes` reads; a law that runs it passes their offsets in its own
+#: gains, ``G_SMC_PAPER = TheirGains.offsets(*SMC_PAPER_FIELDS)``
+SMC_PAPER_FIELDS = ("lam", "k", "eps", "switch")
+G_SMC_PAPER = SMCPaperGains.offsets(*SMC_PAPER_FIELDS)
+
+
 @njit(cache=True, inline="always")
-def smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag):
-    """The printed SMC on every lane: τ into tau_out, s into diag[0:3]. ``gains`` starts with
-    its layout (lam, k, eps, switch), as
-    :class:`~cyltrack.control.asmc_nn_paper.ASMCNNPaperGains` does."""
+def smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, at, model, tau_out, diag):
+    """The printed SMC on every lane: τ into tau_out, s into diag[0:3]. ``at`` holds the offsets
+    of :data:`SMC_PAPER_FIELDS` in ``gains`` (the caller's ``G_SMC_PAPER``)."""
+    o_lam, o_k, o_eps, o_switch = at
+    lam, k, eps = triple(gains, o_lam), triple(gains, o_k), triple(gains, o_eps)
+    sw = gains[o_switch]
     for lane in range(q.shape[1]):
-        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, 0, q, qd, lane, q_d, qd_d,
-                                               qdd_d, True)
-        tau_out[0, lane] = m1 - gains[3] * switch(s1, gains[9], gains[6])
-        tau_out[1, lane] = m2 - gains[4] * switch(s2, gains[9], gains[7])
-        tau_out[2, lane] = m3 - gains[5] * switch(s3, gains[9], gains[8])
+        s1, s2, s3, m1, m2, m3 = sliding_terms(model, lam, q, qd, lane, q_d, qd_d, qdd_d, True)
+        tau_out[0, lane] = m1 - k[0] * switch(s1, sw, eps[0])
+        tau_out[1, lane] = m2 - k[1] * switch(s2, sw, eps[1])
+        tau_out[2, lane] = m3 - k[2] * switch(s3, sw, eps[2])
         diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
 
 
 @compile_law
 def smc_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, model, tau_out, diag)
+    smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC_PAPER, model, tau_out, diag)
 
 
 class SMCPaper(Controller):
