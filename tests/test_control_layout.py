@@ -8,7 +8,7 @@ from outside: the offsets are recomputed here from the fields, and the law modul
 scanned for subscripts of a gains array, so a literal offset, an offset into another law's
 layout or a read past a field (or past the packed vector) fails here, not as wrong torques.
 
-Also here: integer and flag gains, and what ``controller.law`` is.
+Also here: integer and flag gains, and laws compiled on first use rather than at import.
 """
 
 from __future__ import annotations
@@ -316,7 +316,7 @@ def test_gains_round_trip_through_their_dict(name: str) -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# the law a controller hands the simulator
+# compiled on first use
 
 
 def test_controller_law_has_the_abi_compiled() -> None:
@@ -326,3 +326,19 @@ def test_controller_law_has_the_abi_compiled() -> None:
         for law in (cls.law, make(cls.name).law):
             assert tuple(LAW_SIGNATURE.args) in law.overloads, cls.name
             assert len(law.overloads) == 1
+
+
+_LAZY_SCRIPT = """
+import cyltrack.control as c
+from cyltrack.control import smc, asmc_nn
+assert not smc.smc_law.overloads and not asmc_nn.asmc_nn_law.overloads
+law = c.make("smc").law
+assert law is smc.smc_law and len(law.overloads) == 1
+assert not asmc_nn.asmc_nn_law.overloads
+"""
+
+
+def test_laws_compile_on_first_use_not_at_import() -> None:
+    env = dict(os.environ)
+    env.pop("NUMBA_DISABLE_JIT", None)
+    subprocess.run([sys.executable, "-c", _LAZY_SCRIPT], check=True, env=env, timeout=300)

@@ -27,10 +27,12 @@ tau_out   (3, L)      written by the law: the commanded torque [N·m, N, N], lan
 diag      (n_d, L)    written by the law: what it reports (s, τ_NN, ‖W‖ …), stored per period
 ========  ==========  ============================================================================
 
-All arrays are C-contiguous float64. A law is a plain Python function compiled with
+All arrays are C-contiguous float64. A law is a plain Python function made a law with
 :func:`compile_law`; the simulator receives it as a first-class function value of this one
 signature, so the simulation loop is compiled once (and cached on disk) for every law, including a
-user's own. With ``NUMBA_DISABLE_JIT=1`` the same functions run as plain Python.
+user's own. A law is compiled (or loaded from the disk cache) the first time it is needed, not
+when its module is imported: :func:`abi_compiled`, which ``Controller.law`` goes through. With
+``NUMBA_DISABLE_JIT=1`` the same functions run as plain Python.
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ from collections.abc import Callable
 from typing import Any
 
 from numba import njit, types
+from numba.core.compiler_lock import global_compiler_lock
+from numba.core.dispatcher import Dispatcher
 from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
@@ -55,15 +59,40 @@ LAW_SIGNATURE = types.void(
 LAW_TYPE = types.FunctionType(LAW_SIGNATURE)
 
 
+LAW_ARGS = tuple(LAW_SIGNATURE.args)
+
+
 def compile_law(fn: Callable[..., None]) -> Any:
-    """Compile ``fn`` to the law signature (cached on disk). Use as a decorator.
+    """Make ``fn`` a law, compiled to the law signature on first use (:func:`abi_compiled`) and
+    cached on disk. Use as a decorator.
 
     Division follows IEEE 754 (numba's ``error_model="numpy"``): x/0 is ±inf or NaN rather than
     a ZeroDivisionError, so a law's loop over lanes carries no exception branch per division (it
     would keep the loop from vectorising), and a non-finite command is what the simulator flags
     as divergence.
+
+    Not compiled here: compiling, or loading from the disk cache, every law when the control
+    package is imported took about a second of ``import cyltrack``, for laws a run mostly does
+    not use.
     """
-    return njit(LAW_SIGNATURE, cache=True, error_model="numpy")(fn)
+    return njit(cache=True, error_model="numpy")(fn)
+
+
+def abi_compiled(law: Any) -> Any:
+    """``law`` (from :func:`compile_law`) with the law signature compiled, from the disk cache
+    when it is there, and compilation then disabled: the state ``njit(LAW_SIGNATURE)`` leaves a
+    dispatcher in, so that passing it to a loop compiled for :data:`LAW_TYPE` finds its
+    compiled code and calling it with other argument types raises ``TypeError`` instead of
+    compiling them. Plain Python functions (``NUMBA_DISABLE_JIT=1``) are returned as they are.
+    """
+    if isinstance(law, Dispatcher) and LAW_ARGS not in law.overloads:
+        # numba's own lock (reentrant, held by compile too): two threads asking for one law
+        # compile it once, and neither sees it half done
+        with global_compiler_lock:
+            if LAW_ARGS not in law.overloads:
+                law.compile(LAW_SIGNATURE)
+                law.disable_compile()
+    return law
 
 
 def fixed_tuple(a: Any, n: int) -> tuple[float, ...]:

@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from cyltrack.control.abi import abi_compiled
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
 
@@ -174,12 +175,25 @@ class Gains:
         return type(self).from_dict({**self.as_dict(), **changes})
 
 
+class _CompiledLaw:
+    """A controller class's ``law``: the law, compiled to the ABI on first access
+    (:func:`~cyltrack.control.abi.abi_compiled`), from the class or from an instance alike."""
+
+    def __init__(self, law: Any) -> None:
+        self.law = law
+
+    def __get__(self, obj: object, owner: type | None = None) -> Any:
+        return abi_compiled(self.law)
+
+
 class Controller:
     """A control law bound to its gains.
 
-    Subclasses set ``name``, ``gains_type``, ``law`` (compiled with
-    :func:`cyltrack.control.abi.compile_law`), ``diag_names``, and override
-    :meth:`initial_state` when the law has memory.
+    Subclasses set ``name``, ``gains_type``, ``law`` (a function made a law with
+    :func:`cyltrack.control.abi.compile_law`, as ``staticmethod(fn)`` or plainly),
+    ``diag_names``, and override :meth:`initial_state` when the law has memory. Reading
+    ``law``, from the class or an instance, gives it compiled to the law signature (the first
+    read compiles it or loads it from the disk cache), as the simulator passes it.
     """
 
     name: ClassVar[str] = "controller"
@@ -189,6 +203,14 @@ class Controller:
     #: "corrected" or "printed" for laws on the sliding surface s = ė + λe (λ the first gain),
     #: so a run can report the true lumped uncertainty Δ (cyltrack.sim.uncertainty); else None
     delta_form: ClassVar[str | None] = None
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        law = cls.__dict__.get("law")
+        if isinstance(law, staticmethod):
+            law = law.__func__
+        if law is not None and not isinstance(law, _CompiledLaw):
+            cls.law = _CompiledLaw(law)
 
     def __init__(self, gains: Gains | None = None, **overrides: Any) -> None:
         base = gains if gains is not None else self.gains_type()
