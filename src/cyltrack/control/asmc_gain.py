@@ -35,7 +35,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from cyltrack.control.abi import compile_law, triple
+from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.sliding import SWITCHES, sliding_terms, switch
 from cyltrack.model.params import ArmParameters
@@ -72,9 +72,9 @@ G_LAM, G_KD, G_EPS, G_SWITCH, G_GAMMA, G_SIGMA, G_K_MIN, G_K_MAX = AdaptiveGainS
 
 @compile_law
 def asmc_gain_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    lam = triple(gains, G_LAM)
     for lane in range(q.shape[1]):
-        s1, s2, s3, m1, m2, m3 = sliding_terms(model, lam, q, qd, lane, q_d, qd_d, qdd_d, False)
+        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, G_LAM, q, qd, lane, q_d, qd_d,
+                                               qdd_d, False)
         for j in range(3):
             sj = s1 if j == 0 else (s2 if j == 1 else s3)
             mj = m1 if j == 0 else (m2 if j == 1 else m3)

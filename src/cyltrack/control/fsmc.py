@@ -34,7 +34,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from cyltrack.control.abi import compile_law, triple
+from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.fuzzy import FuzzyRuleBase, fuzzy_switch
 from cyltrack.control.sliding import sliding_terms
@@ -63,9 +63,9 @@ G_LAM, G_KD, G_K, G_PHI_S, G_PHI_SD, G_TF = FSMCGains.offsets(
 @compile_law
 def fsmc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     a = dt / (gains[G_TF] + dt)
-    lam = triple(gains, G_LAM)
     for lane in range(q.shape[1]):
-        s1, s2, s3, m1, m2, m3 = sliding_terms(model, lam, q, qd, lane, q_d, qd_d, qdd_d, False)
+        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, G_LAM, q, qd, lane, q_d, qd_d,
+                                               qdd_d, False)
         st = state[lane]
         rules = st[_SCRATCH:]
         for j in range(3):

@@ -58,13 +58,13 @@ def shared_inputs(model, q_d, qd_d, qdd_d):
 
 
 @njit(cache=True, inline="always")
-def sliding_terms(model, lam, q, qd, lane, q_d, qd_d, qdd_d, printed, coulomb=True):
-    """(s1, s2, s3, τ_m1, τ_m2, τ_m3) of lane ``lane`` (column of q, q̇) with λ = ``lam``, a
-    3-tuple the caller read from its own gains (``triple(gains, G_LAM)``, before its loop).
+def sliding_terms(model, gains, il, q, qd, lane, q_d, qd_d, qdd_d, printed, coulomb=True):
+    """(s1, s2, s3, τ_m1, τ_m2, τ_m3) of lane ``lane`` (column of q, q̇) with λ = gains[il : il + 3].
 
-    ``model`` and the reference may be arrays or tuples (:func:`shared_inputs`).
-    ``coulomb=False`` leaves out the Coulomb terms of F̂ (exact when the nominal model has none,
-    ``has_coulomb``; see :func:`~cyltrack.model.dynamics.friction_s`).
+    ``il`` is the caller's offset of λ in ``gains`` (a law's ``G_LAM``), or 0 when ``gains`` is
+    λ itself as a 3-tuple. ``model``, ``gains`` and the reference may be arrays or tuples
+    (:func:`shared_inputs`). ``coulomb=False`` leaves out the Coulomb terms of F̂ (exact when the
+    nominal model has none, ``has_coulomb``; see :func:`~cyltrack.model.dynamics.friction_s`).
 
     ``printed=False``: τ_m = M̂ q̈_r + Ĉ q̇_r + Ĝ + F̂ (corrected); ``printed=True``: eq. 5 as
     printed, M̂ q̈_d + Ĉ q̇_d + Ĝ (no friction term).
@@ -73,7 +73,7 @@ def sliding_terms(model, lam, q, qd, lane, q_d, qd_d, qdd_d, printed, coulomb=Tr
     v1, v2, v3 = qd[0, lane], qd[1, lane], qd[2, lane]
     e1, e2, e3 = q_d[0] - x1, q_d[1] - x2, q_d[2] - x3
     d1, d2, d3 = qd_d[0] - v1, qd_d[1] - v2, qd_d[2] - v3
-    l1, l2, l3 = lam
+    l1, l2, l3 = gains[il], gains[il + 1], gains[il + 2]
     s1, s2, s3 = d1 + l1 * e1, d2 + l2 * e2, d3 + l3 * e3
     if printed:
         r1, r3 = qd_d[0], qd_d[2]

@@ -63,7 +63,8 @@ G_SMC = SMCGains.offsets(*SMC_FIELDS)
 @njit(cache=True, inline="always")
 def _lanes(p, lam, k, kd, eps, sw, coulomb, q, qd, rd, rv, ra, tau_out, diag):
     for lane in range(q.shape[1]):
-        s1, s2, s3, m1, m2, m3 = sliding_terms(p, lam, q, qd, lane, rd, rv, ra, False, coulomb)
+        s1, s2, s3, m1, m2, m3 = sliding_terms(p, lam, 0, q, qd, lane, rd, rv, ra, False,
+                                               coulomb)
         tau_out[0, lane] = m1 + kd[0] * s1 + k[0] * switch(s1, sw, eps[0])
         tau_out[1, lane] = m2 + kd[1] * s2 + k[1] * switch(s2, sw, eps[1])
         tau_out[2, lane] = m3 + kd[2] * s3 + k[2] * switch(s3, sw, eps[2])

@@ -27,7 +27,7 @@ from typing import ClassVar
 
 from numba import njit
 
-from cyltrack.control.abi import compile_law, triple
+from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.sliding import SWITCHES, sliding_terms, switch
 
@@ -54,13 +54,12 @@ def smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, at, model, tau_out, diag):
     """The printed SMC on every lane: τ into tau_out, s into diag[0:3]. ``at`` holds the offsets
     of :data:`SMC_PAPER_FIELDS` in ``gains`` (the caller's ``G_SMC_PAPER``)."""
     o_lam, o_k, o_eps, o_switch = at
-    lam, k, eps = triple(gains, o_lam), triple(gains, o_k), triple(gains, o_eps)
-    sw = gains[o_switch]
     for lane in range(q.shape[1]):
-        s1, s2, s3, m1, m2, m3 = sliding_terms(model, lam, q, qd, lane, q_d, qd_d, qdd_d, True)
-        tau_out[0, lane] = m1 - k[0] * switch(s1, sw, eps[0])
-        tau_out[1, lane] = m2 - k[1] * switch(s2, sw, eps[1])
-        tau_out[2, lane] = m3 - k[2] * switch(s3, sw, eps[2])
+        s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, o_lam, q, qd, lane, q_d, qd_d,
+                                               qdd_d, True)
+        tau_out[0, lane] = m1 - gains[o_k] * switch(s1, gains[o_switch], gains[o_eps])
+        tau_out[1, lane] = m2 - gains[o_k + 1] * switch(s2, gains[o_switch], gains[o_eps + 1])
+        tau_out[2, lane] = m3 - gains[o_k + 2] * switch(s3, gains[o_switch], gains[o_eps + 2])
         diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
 
 
