@@ -21,8 +21,8 @@ q_d …     (3,)        desired position, velocity, acceleration at t (shared by
 gains     (n_g,)      the law's gains, packed by its frozen gains dataclass (``Gains.pack()``;
                       a law reads them at offsets derived from the fields, ``Gains.offsets``)
 model     (14,)       the controller's *nominal* arm, ``ArmParameters.pack()`` (never the plant)
-state     (L, n_s)    memory the law owns and updates in place (integrals, NN weights), lane l
-                      in row l
+state     (L, n_s)    memory the law owns and updates in place (integrals, filters, NN weights),
+                      lane l in row l
 tau_out   (3, L)      written by the law: the commanded torque [N·m, N, N], lane l in column l
 diag      (n_d, L)    written by the law: what it reports (s, τ_NN, ‖W‖ …), stored per period
 ========  ==========  ============================================================================
