@@ -61,9 +61,10 @@ def shared_inputs(model, q_d, qd_d, qdd_d):
 def sliding_terms(model, gains, il, q, qd, lane, q_d, qd_d, qdd_d, printed, coulomb=True):
     """(s1, s2, s3, τ_m1, τ_m2, τ_m3) of lane ``lane`` (column of q, q̇) with λ = gains[il : il + 3].
 
-    ``model``, ``gains`` and the reference may be arrays or tuples (:func:`shared_inputs`).
-    ``coulomb=False`` leaves out the Coulomb terms of F̂ (exact when the nominal model has none,
-    ``has_coulomb``; see :func:`~cyltrack.model.dynamics.friction_s`).
+    ``il`` is the caller's offset of λ in ``gains`` (a law's ``G_LAM``), or 0 when ``gains`` is
+    λ itself as a 3-tuple. ``model``, ``gains`` and the reference may be arrays or tuples
+    (:func:`shared_inputs`). ``coulomb=False`` leaves out the Coulomb terms of F̂ (exact when the
+    nominal model has none, ``has_coulomb``; see :func:`~cyltrack.model.dynamics.friction_s`).
 
     ``printed=False``: τ_m = M̂ q̈_r + Ĉ q̇_r + Ĝ + F̂ (corrected); ``printed=True``: eq. 5 as
     printed, M̂ q̈_d + Ĉ q̇_d + Ĝ (no friction term).
