@@ -200,7 +200,7 @@ class Controller:
     gains_type: ClassVar[type[Gains]] = Gains
     diag_names: ClassVar[tuple[str, ...]] = ()
     law: ClassVar[Any] = None
-    #: "corrected" or "printed" for laws on the sliding surface s = ė + λe (λ the first gain),
+    #: "corrected" or "printed" for laws on the sliding surface s = ė + λe (λ the gain "lam"),
     #: so a run can report the true lumped uncertainty Δ (cyltrack.sim.uncertainty); else None
     delta_form: ClassVar[str | None] = None
 

@@ -71,7 +71,7 @@ class Result:
     diag: dict[str, FloatArray]
     divergence: Divergence | None
     config: dict[str, Any] = field(default_factory=dict)
-    #: how to compute Δ after the run (plant, model, gains, printed) — see :attr:`delta`
+    #: how to compute Δ after the run (plant, model, λ, printed) — see :attr:`delta`
     delta_inputs: tuple[FloatArray, FloatArray, FloatArray, bool] | None = field(
         default=None, repr=False, compare=False)
 
@@ -83,8 +83,8 @@ class Result:
             return None
         from cyltrack.sim.uncertainty import lumped_uncertainty
 
-        plant, model, gains, printed = self.delta_inputs
-        return lumped_uncertainty(plant, model, gains, printed, self.q, self.qd, self.q_d,
+        plant, model, lam, printed = self.delta_inputs
+        return lumped_uncertainty(plant, model, lam, printed, self.q, self.qd, self.q_d,
                                   self.qd_d, self.qdd_d, self.d)
 
     @property

@@ -228,7 +228,8 @@ def run_prepared(plant: CylindricalArm, controller: Controller, nominal: Cylindr
     q, qd, tau, cmd = (o[0, s] for o in rec)
     delta_inputs = None
     if controller.delta_form is not None:
-        delta_inputs = (plant.pack(), nominal.pack(), controller.gains.pack(),
+        delta_inputs = (plant.pack(), nominal.pack(),
+                        np.asarray(controller.gains.lam, dtype=np.float64),  # type: ignore[attr-defined]
                         controller.delta_form == "printed")
     return Result(t=prep.t[s], q=q, qd=qd, q_d=prep.Qd[s], qd_d=prep.Qdd[s], qdd_d=prep.Qddd[s],
                   tau=tau, tau_cmd=cmd, d=prep.D[s],
