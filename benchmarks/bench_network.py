@@ -7,8 +7,8 @@ in three comparisons, each pair interleaved in one process and the best of ``--r
 
 - the state on a cache line (``cyltrack.sim.engine.aligned_rows``, what the engine allocates)
   against the same state 32 bytes off, where half of numpy's and numba's allocations land;
-- 64 stored centres (``PAD`` = 32, the vectoriser's 4 × 8 per iteration) against 56 (a multiple
-  of 8), both on a cache line;
+- ``padded(50)`` stored centres (64 with AVX-512, ``PAD`` = 32, the vectoriser's 4 × 8 per
+  iteration; 52 without, ``PAD`` = 4) against 56 (a multiple of 8), both on a cache line;
 - the feature pass as shipped (marked for 512-bit vectors) against the same loop written here
   without the mark (LLVM's default width for this CPU), both on a cache line.
 """
@@ -104,13 +104,13 @@ def main() -> None:
     a = ap.parse_args()
     shipped, unmarked = _runner(features_k), _runner(features_unmarked)
     m = padded(N_CENTRES)
-    compare("state alignment (64 stored centres)",
+    compare(f"state alignment ({m} stored centres)",
             {"on a cache line": (shipped, *lane_state(m, 0)),
              "32 bytes off": (shipped, *lane_state(m, 32))}, a.repeat)
     compare("stored centre count (on a cache line)",
-            {f"{m} (PAD = 32)": (shipped, *lane_state(m, 0)),
+            {f"{m} (PAD = {rbf.PAD})": (shipped, *lane_state(m, 0)),
              "56 (a multiple of 8)": (shipped, *lane_state(56, 0))}, a.repeat)
-    compare("vector width of the feature pass (64 stored centres, on a cache line)",
+    compare(f"vector width of the feature pass ({m} stored centres, on a cache line)",
             {"marked for 512 bits (shipped)": (shipped, *lane_state(m, 0)),
              "unmarked (LLVM's default)": (unmarked, *lane_state(m, 0))}, a.repeat)
 

@@ -55,12 +55,32 @@ def _centres(n: int, seed: int) -> FloatArray:
     return c
 
 
-#: the network is stored with its centre count rounded up to a multiple of this: LLVM vectorises
-#: a loop over the centres 8 wide (512-bit vectors, :func:`_wide_vectors`; 4 with AVX2) and
-#: interleaves 4 vectors, 32 centres an iteration, and does what is left in a slower epilogue: on
-#: the 2-core machine both passes took 1-8 % longer at 56 stored centres than at 64 (``python
-#: benchmarks/bench_network.py``, five runs), so 50 centres are stored as 64
-PAD = 32
+def _compiles_for_avx512() -> bool:
+    """Whether numba compiles for a CPU with 512-bit vectors: NUMBA_CPU_FEATURES if set, else the
+    host's features (what numba's code generator uses)."""
+    from llvmlite import binding as llb
+    from numba.core import config
+
+    feats = getattr(config, "CPU_FEATURES", None)  # set from NUMBA_CPU_FEATURES at import
+    if feats is None:
+        feats = llb.get_host_cpu_features().flatten()
+    return "+avx512f" in feats.split(",")
+
+
+#: numba compiles for AVX-512 (see :data:`PAD`, :func:`features_k`)
+AVX512 = _compiles_for_avx512()
+
+#: the network is stored with its centre count rounded up to a multiple of this. With AVX-512,
+#: LLVM vectorises the passes over the centres 8 wide (512-bit vectors, :func:`_wide_vectors`)
+#: and interleaves up to 4 vectors in the weight pass, 32 centres an iteration, and does what is
+#: left in a slower epilogue: on the Intel Xeon (AVX-512) both passes took 1-8 % longer at 56
+#: stored centres than at 64 (``python benchmarks/bench_network.py``, five runs), so 50 centres
+#: are stored as 64. Without it (AVX2: 4 doubles a vector, one vector an iteration in both
+#: passes) a multiple of 4 leaves no epilogue, and padding centres are work for nothing: on the
+#: AMD EPYC (Zen 3) both passes took 172-173 ns a lane and period at 52 stored centres against
+#: 181-183 at 56 and 206-216 at 64. The padding changes which sums LLVM forms (fast-math), so
+#: the last bits of a neural law's results differ between CPUs with and without AVX-512.
+PAD = 32 if AVX512 else 4
 
 #: where the padding centres sit, in every input: ‖x − c‖²/(2b²) is beyond exp_neg's cap for any
 #: input the normalisation yields, so their φ is exactly 0, their weights stay 0, and neither τ_NN
@@ -271,6 +291,12 @@ def _wide_vectors_compiled():
     return lambda: _mark_wide()
 
 
+#: :func:`features_k` as two loops (exponents, then φ) rather than one; not with AVX-512, where
+#: the fused loop is what was measured (llvm-mca models the split one faster there too, but it has
+#: not been timed on an AVX-512 machine)
+_SPLIT_FEATURES = not AVX512
+
+
 #: the network's passes only may reassociate sums and contract a·b + c into one fused
 #: multiply-add: that is what lets LLVM vectorise the sums over the centres. They are separate
 #: compiled functions (not inlined into the law at numba's level), so these flags reach no other
@@ -293,6 +319,14 @@ def features_k(state, lane, n, inv2b2, x):
     rounded below 0 gives φ a little above 1, as exp_neg is right for y < 0 too. The pass is
     apart from the one over the weights so that its constants (the inputs, the polynomial) stay
     in registers.
+
+    Without AVX-512 (:data:`_SPLIT_FEATURES`) the exponents are one loop and φ another. Fused,
+    the loop body on AVX2 is one dependent chain of ~110 cycles (ten multiply-adds, then the
+    exponential) per vector of 4 centres, with ~28 constants for 16 vector registers, so the
+    out-of-order core holds only 3-4 iterations and waits on latency; apart, each loop is short
+    enough to overlap its iterations (the same operations in the same order: the same bits).
+    On the AMD EPYC (Zen 3) the pass took 160-168 ns a lane split against 206-216 fused, at 64
+    stored centres.
     """
     _wide_vectors()
     lay = network_layout(n)
@@ -303,45 +337,61 @@ def features_k(state, lane, n, inv2b2, x):
     g = -2.0 * inv2b2
     u0, u1, u2, u3, u4, u5 = g * x0, g * x1, g * x2, g * x3, g * x4, g * x5
     u6, u7, u8 = g * x6, g * x7, g * x8
+    if not _SPLIT_FEATURES:
+        for i in range(n):
+            c = oc + i
+            y = (y0 + inv2b2 * state[lane, ok + i] + u0 * state[lane, c]
+                 + u1 * state[lane, c + n] + u2 * state[lane, c + 2 * n]
+                 + u3 * state[lane, c + 3 * n] + u4 * state[lane, c + 4 * n]
+                 + u5 * state[lane, c + 5 * n] + u6 * state[lane, c + 6 * n]
+                 + u7 * state[lane, c + 7 * n] + u8 * state[lane, c + 8 * n])
+            state[lane, ophi + i] = exp_neg(y)
+        return
+    # the same arithmetic in two loops: the exponents into the φ block, then φ in place
     for i in range(n):
         c = oc + i
-        y = (y0 + inv2b2 * state[lane, ok + i] + u0 * state[lane, c]
-             + u1 * state[lane, c + n] + u2 * state[lane, c + 2 * n]
-             + u3 * state[lane, c + 3 * n] + u4 * state[lane, c + 4 * n]
-             + u5 * state[lane, c + 5 * n] + u6 * state[lane, c + 6 * n]
-             + u7 * state[lane, c + 7 * n] + u8 * state[lane, c + 8 * n])
-        state[lane, ophi + i] = exp_neg(y)
+        state[lane, ophi + i] = (
+            y0 + inv2b2 * state[lane, ok + i] + u0 * state[lane, c]
+            + u1 * state[lane, c + n] + u2 * state[lane, c + 2 * n]
+            + u3 * state[lane, c + 3 * n] + u4 * state[lane, c + 4 * n]
+            + u5 * state[lane, c + 5 * n] + u6 * state[lane, c + 6 * n]
+            + u7 * state[lane, c + 7 * n] + u8 * state[lane, c + 8 * n])
+    for i in range(n):
+        state[lane, ophi + i] = exp_neg(state[lane, ophi + i])
 
 
 @njit(cache=True, fastmath=_FAST)
 def adapt_k(state, lane, n, a, b):
     """τ_NN_j = Σ_i W[i, j] φ_i with the W *before* the update, then W[:, j] ← a_j W[:, j] +
     b_j φ, for the φ block :func:`features_k` left (``a``, ``b`` 3-tuples). Returns
-    (τ_NN_1, τ_NN_2, τ_NN_3, ‖W‖_F²). One pass does the three outputs, so φ_i is loaded once."""
+    (τ_NN_1, τ_NN_2, τ_NN_3, ‖W‖_F²). One pass does the three outputs, so φ_i is loaded once.
+    ‖W‖² is summed per output and the three added at the end: one accumulator for all three made
+    a chain of three multiply-adds per iteration, which bounded the loop (AVX2, AMD EPYC: 49-54 ns
+    a lane at 64 centres against 44-45 with three)."""
     _wide_vectors()
     lay = network_layout(n)
     ow, ophi = lay.w, lay.phi
     a1, a2, a3 = a
     b1, b2, b3 = b
-    t1 = t2 = t3 = w2 = 0.0
+    t1 = t2 = t3 = v1 = v2 = v3 = 0.0
     for i in range(n):
         p = state[lane, ophi + i]
         w = state[lane, ow + i]
         t1 += w * p
         w = a1 * w + b1 * p
         state[lane, ow + i] = w
-        w2 += w * w
+        v1 += w * w
         w = state[lane, ow + n + i]
         t2 += w * p
         w = a2 * w + b2 * p
         state[lane, ow + n + i] = w
-        w2 += w * w
+        v2 += w * w
         w = state[lane, ow + 2 * n + i]
         t3 += w * p
         w = a3 * w + b3 * p
         state[lane, ow + 2 * n + i] = w
-        w2 += w * w
-    return t1, t2, t3, w2
+        v3 += w * w
+    return t1, t2, t3, (v1 + v2) + v3
 
 
 #: the gains :func:`network_scales` reads; a neural law passes their offsets in its own gains,
