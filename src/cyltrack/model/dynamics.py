@@ -153,9 +153,11 @@ def accel_s(p: np.ndarray, q3: float, v1: float, v2: float, v3: float, u1: float
     m11, mz, m33 = mass_diag_s(p, q3)
     c1, c3 = coriolis_times_s(p, q3, v1, v3, v1, v3)
     f1, f2, f3 = friction_s(p, v1, v2, v3, coulomb)
+    # m_z and m33 are constants of the plant: as reciprocals, the four stages of an RK4 step
+    # (inlined into one function) share one division each instead of four (m11 varies with q3)
     a1 = (u1 - c1 - f1) / m11
-    a2 = (u2 - gravity2_s(p) - f2) / mz
-    a3 = (u3 - c3 - f3) / m33
+    a2 = (u2 - gravity2_s(p) - f2) * (1.0 / mz)
+    a3 = (u3 - c3 - f3) * (1.0 / m33)
     return a1, a2, a3
 
 

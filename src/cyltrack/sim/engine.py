@@ -52,11 +52,15 @@ from cyltrack.control.abi import LAW_TYPE
 from cyltrack.model.dynamics import accel_s
 from cyltrack.model.params import P_COUL, P_SIZE
 
-#: rollouts a batch advances together. LLVM vectorises a loop over lanes of constant length
-#: (the plant integration, the checks, the metrics) and a law's loop over its lanes 4 (AVX2) or
-#: 8 (AVX-512) wide, interleaved; 32 lanes let each run as whole vectors (``python
-#: benchmarks/bench_sim.py`` measures it). A group's bank is ~17 KB.
-LANES = 32
+#: rollouts a batch advances together. LLVM vectorises the engine's loops over lanes (the plant
+#: integration, the checks, the metrics) and a law's loop over its lanes 4 (AVX2) or 8 (AVX-512)
+#: wide, interleaved; more lanes share each period's fixed costs (the law call, the reference
+#: sample, loop set-up) until the bank (~30 KB at 64) and the laws' state leave the caches. On the
+#: AMD EPYC (Zen 3, AVX2, 32 KiB L1d), one group on one core, ns per lane and period (SMC;
+#: ASMC-NN): 32 lanes 33-34; 236, 64 lanes 28.6-28.8; 239-244, 128 lanes 28.9; 255
+#: (``/tmp`` harness timing ``rollout_group`` interleaved; ``python benchmarks/bench_sim.py``
+#: gives the batch figures).
+LANES = 64
 
 #: bytes of a cache line: :func:`aligned_rows` starts a law's state on one
 CACHE_LINE = 64
@@ -272,20 +276,24 @@ def _finite_within(x, bound):
 
 
 @njit(cache=True, inline="always")
-def _state_suspect(S, L, alive, bounds, flag):
-    """flag[lane] ← 1 where a live lane's state breaks a check (any order); returns how many.
-    A branch-free pass over lanes: the joint and reason of a flagged lane are then found in
-    the checks' order by :func:`_check_state`."""
-    n = 0
+def _state_ok(S, L, lane, bounds):
+    """Whether the lane's state passes every check, without a branch (any order)."""
+    ok = True
+    for j in range(3):
+        ok = ok & _finite_within(S[_at(L, ROW_X + j, lane)], bounds[j])
+        ok = ok & _finite_within(S[_at(L, ROW_X + 3 + j, lane)], bounds[3 + j])
+    return ok
+
+
+@njit(cache=True, inline="always")
+def _any_state_breaks(S, L, live, bounds):
+    """Whether a live lane's state breaks a check: a branch-free reduction over the lanes (the
+    common case, nothing broken, costs one pass); which lanes, and the joint and reason, are
+    found afterwards (:func:`_check_state`, in the checks' order)."""
+    bad = False
     for lane in range(L):
-        ok = True
-        for j in range(3):
-            ok = ok & _finite_within(S[_at(L, ROW_X + j, lane)], bounds[j])
-            ok = ok & _finite_within(S[_at(L, ROW_X + 3 + j, lane)], bounds[3 + j])
-        f = alive[lane] & (not ok)
-        flag[lane] = f
-        n += f
-    return n
+        bad = bad | ((live[lane] != 0.0) & (not _state_ok(S, L, lane, bounds)))
+    return bad
 
 
 @njit(cache=True, inline="always")
@@ -305,17 +313,20 @@ def _check_state(S, L, lane, bounds):
 
 
 @njit(cache=True, inline="always")
-def _command_suspect(cmd, L, alive, bounds, flag):
-    """As :func:`_state_suspect` for the commands cmd (3, L)."""
-    n = 0
+def _command_ok(cmd, lane, bounds):
+    ok = True
+    for j in range(3):
+        ok = ok & _finite_within(cmd[j, lane], bounds[6 + j])
+    return ok
+
+
+@njit(cache=True, inline="always")
+def _any_command_breaks(cmd, L, live, bounds):
+    """As :func:`_any_state_breaks` for the commands cmd (3, L)."""
+    bad = False
     for lane in range(L):
-        ok = True
-        for j in range(3):
-            ok = ok & _finite_within(cmd[j, lane], bounds[6 + j])
-        f = alive[lane] & (not ok)
-        flag[lane] = f
-        n += f
-    return n
+        bad = bad | ((live[lane] != 0.0) & (not _command_ok(cmd, lane, bounds)))
+    return bad
 
 
 @njit(cache=True, inline="always")
@@ -327,6 +338,12 @@ def _check_command(cmd, L, lane, bounds):
         if abs(cmd[j, lane]) > bounds[6 + j]:
             return j, 5
     return -1, 0
+
+
+@njit(cache=True, inline="always")
+def _clip(a, lim):
+    # saturation to ±lim; NaN stays NaN (the command checks flag it)
+    return lim if a > lim else (-lim if a < -lim else a)
 
 
 @njit(cache=True, inline="always")
@@ -379,8 +396,7 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
     record = rec_q.shape[0] > 0
     metrics = out_metrics.shape[0] > 0
     S = np.zeros(NROWS * L)
-    alive = np.zeros(L, dtype=np.bool_)
-    flag = np.zeros(L, dtype=np.bool_)
+    live = np.zeros(L)  # 1.0 while the lane runs, 0.0 once stopped (or spare)
     diag = np.zeros((nd, L))
     buf = np.zeros((delay + 1, 3, L))
     qm = np.empty((3, L))
@@ -400,7 +416,7 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
         for j in range(3):
             S[_at(L, ROW_X + j, lane)] = q0[j]
             S[_at(L, ROW_X + 3 + j, lane)] = qd0[j]
-        alive[lane] = lane < count
+        live[lane] = 1.0 if lane < count else 0.0
     for lane in range(count):
         status[first + lane, 0] = n + 1
         status[first + lane, 1] = 0
@@ -411,12 +427,12 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
     nalive = count
     for k in range(n + 1):
         # 1. stop a lane whose true state is non-finite or beyond its bound; record the rest
-        if _state_suspect(S, L, alive, bounds, flag) > 0:
+        if _any_state_breaks(S, L, live, bounds):
             for lane in range(L):
-                if flag[lane]:
+                if live[lane] != 0.0 and not _state_ok(S, L, lane, bounds):
                     j, reason = _check_state(S, L, lane, bounds)
                     _stop(S, L, lane, status, first + lane, k, j, reason)
-                    alive[lane] = False
+                    live[lane] = 0.0
                     nalive -= 1
         if nalive == 0:
             break
@@ -453,12 +469,12 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
             rdd[j] = Qdd[k, j]
             rddd[j] = Qddd[k, j]
         law(k * dt, dt, qm, qdm, rd, rdd, rddd, gains, p_model, state, cmd, diag)
-        if _command_suspect(cmd, L, alive, bounds, flag) > 0:
+        if _any_command_breaks(cmd, L, live, bounds):
             for lane in range(L):
-                if flag[lane]:
+                if live[lane] != 0.0 and not _command_ok(cmd, lane, bounds):
                     j, reason = _check_command(cmd, L, lane, bounds)
                     _stop(S, L, lane, status, first + lane, k, j, reason)
-                    alive[lane] = False
+                    live[lane] = 0.0
                     nalive -= 1
         # 3. delay line, saturation, disturbance; a stopped lane gets zero input
         slot = k % (delay + 1)
@@ -467,15 +483,18 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
             lim = tau_limit[j]
             for lane in range(L):
                 buf[slot, j, lane] = cmd[j, lane]
-            for lane in range(L):
-                a = buf[old, j, lane]
-                if a > lim:
-                    a = lim
-                elif a < -lim:
-                    a = -lim
-                d = (D[0, k, j] if shared_d else D[src[lane], k, j]) * dsc[j, lane]
-                S[_at(L, ROW_T + j, lane)] = a
-                S[_at(L, ROW_U + j, lane)] = a + d if alive[lane] else 0.0
+            if shared_d:  # one profile: no gather, so the lane loop vectorises
+                dk = D[0, k, j]
+                for lane in range(L):
+                    a = _clip(buf[old, j, lane], lim)
+                    S[_at(L, ROW_T + j, lane)] = a
+                    S[_at(L, ROW_U + j, lane)] = a + dk * dsc[j, lane] if live[lane] != 0.0 else 0.0
+            else:
+                for lane in range(L):
+                    a = _clip(buf[old, j, lane], lim)
+                    d = D[src[lane], k, j] * dsc[j, lane]
+                    S[_at(L, ROW_T + j, lane)] = a
+                    S[_at(L, ROW_U + j, lane)] = a + d if live[lane] != 0.0 else 0.0
         if record:
             for lane in range(count):
                 i = first + lane
@@ -492,7 +511,7 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
         m = n + 1 - w0
         for lane in range(count):
             i = first + lane
-            if alive[lane] and m >= 2:
+            if live[lane] != 0.0 and m >= 2:
                 finish_metrics(S, L, lane, (Qd[n, 0], Qd[n, 1], Qd[n, 2]), m, dt,
                                out_metrics[i])
             else:
