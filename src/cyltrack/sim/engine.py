@@ -56,10 +56,9 @@ from cyltrack.model.params import P_COUL, P_SIZE
 #: integration, the checks, the metrics) and a law's loop over its lanes 4 (AVX2) or 8 (AVX-512)
 #: wide, interleaved; more lanes share each period's fixed costs (the law call, the reference
 #: sample, loop set-up) until the bank (~30 KB at 64) and the laws' state leave the caches. On the
-#: AMD EPYC (Zen 3, AVX2, 32 KiB L1d), one group on one core, ns per lane and period (SMC;
-#: ASMC-NN): 32 lanes 33-34; 236, 64 lanes 28.6-28.8; 239-244, 128 lanes 28.9; 255
-#: (``/tmp`` harness timing ``rollout_group`` interleaved; ``python benchmarks/bench_sim.py``
-#: gives the batch figures).
+#: AMD EPYC (Zen 3, AVX2, 32 KiB L1d), one group on one core, ns per lane and period (``python
+#: benchmarks/bench_lanes.py``, two runs): SMC 30.6-34 at 32 lanes, 25.2-28.8 at 64, 23.4-28.9 at
+#: 128; ASMC-NN 236-246, 239-244, 255-267 (its state, 5.8 KB a lane, leaves L2 at 128).
 LANES = 64
 
 #: bytes of a cache line: :func:`aligned_rows` starts a law's state on one
