@@ -356,6 +356,23 @@ def _stop(S, L, lane, status, i, k, j, reason):
 
 
 @njit(cache=True, inline="always")
+def _save_sample(S, L, first, count, k, w0, dt, Qd, cmd, diag, nd, record, metrics, rec_tau,
+                 rec_cmd, rec_diag):
+    # sample k's applied and commanded torque and diag into the trajectory, and its terms into
+    # the metric sums, for what the run saves
+    if record:
+        for lane in range(count):
+            i = first + lane
+            for j in range(3):
+                rec_tau[i, k, j] = S[_at(L, ROW_T + j, lane)]
+                rec_cmd[i, k, j] = cmd[j, lane]
+            for r in range(nd):
+                rec_diag[i, k, r] = diag[r, lane]
+    if metrics and k >= w0:
+        accumulate_metrics(S, L, (Qd[k, 0], Qd[k, 1], Qd[k, 2]), k, w0, dt)
+
+
+@njit(cache=True, inline="always")
 def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale, noise,
          tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec, rec_diag):
     """Rollouts ``first … first+count−1`` (1 ≤ count ≤ L) in L lanes (see the module docstring).
@@ -442,16 +459,8 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
                     rec_q[i, k, j] = S[_at(L, ROW_X + j, lane)]
                     rec_qd[i, k, j] = S[_at(L, ROW_X + 3 + j, lane)]
         if k == n:  # the last sample repeats the last applied torque (ROW_T holds it, or 0)
-            if record:
-                for lane in range(count):
-                    i = first + lane
-                    for j in range(3):
-                        rec_tau[i, k, j] = S[_at(L, ROW_T + j, lane)]
-                        rec_cmd[i, k, j] = cmd[j, lane]
-                    for r in range(nd):
-                        rec_diag[i, k, r] = diag[r, lane]
-            if metrics and k >= w0:
-                accumulate_metrics(S, L, (Qd[k, 0], Qd[k, 1], Qd[k, 2]), k, w0, dt)
+            _save_sample(S, L, first, count, k, w0, dt, Qd, cmd, diag, nd, record, metrics,
+                         rec_tau, rec_cmd, rec_diag)
             break
         # 2. the law, once for every lane, on the measured states
         for j in range(3):
@@ -494,16 +503,8 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
                     d = D[src[lane], k, j] * dsc[j, lane]
                     S[_at(L, ROW_T + j, lane)] = a
                     S[_at(L, ROW_U + j, lane)] = a + d if live[lane] != 0.0 else 0.0
-        if record:
-            for lane in range(count):
-                i = first + lane
-                for j in range(3):
-                    rec_tau[i, k, j] = S[_at(L, ROW_T + j, lane)]
-                    rec_cmd[i, k, j] = cmd[j, lane]
-                for r in range(nd):
-                    rec_diag[i, k, r] = diag[r, lane]
-        if metrics and k >= w0:
-            accumulate_metrics(S, L, (Qd[k, 0], Qd[k, 1], Qd[k, 2]), k, w0, dt)
+        _save_sample(S, L, first, count, k, w0, dt, Qd, cmd, diag, nd, record, metrics,
+                     rec_tau, rec_cmd, rec_diag)
         # 4. every lane's plant over the period (stopped lanes too: finite, and never read)
         rk4_lanes(S, L, h, substeps, coulomb)
     if metrics:
