@@ -59,9 +59,6 @@ LAW_SIGNATURE = types.void(
 LAW_TYPE = types.FunctionType(LAW_SIGNATURE)
 
 
-LAW_ARGS = tuple(LAW_SIGNATURE.args)
-
-
 def compile_law(fn: Callable[..., None]) -> Any:
     """Make ``fn`` a law, compiled to the law signature on first use (:func:`abi_compiled`) and
     cached on disk. Use as a decorator.
@@ -78,21 +75,30 @@ def compile_law(fn: Callable[..., None]) -> Any:
     return njit(cache=True, error_model="numpy")(fn)
 
 
-def abi_compiled(law: Any) -> Any:
-    """``law`` (from :func:`compile_law`) with the law signature compiled, from the disk cache
-    when it is there, and compilation then disabled: the state ``njit(LAW_SIGNATURE)`` leaves a
-    dispatcher in, so that passing it to a loop compiled for :data:`LAW_TYPE` finds its
-    compiled code and calling it with other argument types raises ``TypeError`` instead of
-    compiling them. Plain Python functions (``NUMBA_DISABLE_JIT=1``) are returned as they are.
+def compiled_to(dispatcher: Any, signature: Any) -> Any:
+    """``dispatcher`` with ``signature`` compiled, from the disk cache when it is there, and
+    compilation then disabled: the state ``njit(signature)`` leaves a dispatcher in, so that a
+    first-class function passed to it is converted to the signature, never compiled anew, and
+    other argument types raise ``TypeError``. For dispatchers made without a signature, which
+    compile nothing at import (the laws, the simulation engine). Plain Python functions
+    (``NUMBA_DISABLE_JIT=1``) are returned as they are.
     """
-    if isinstance(law, Dispatcher) and LAW_ARGS not in law.overloads:
-        # numba's own lock (reentrant, held by compile too): two threads asking for one law
-        # compile it once, and neither sees it half done
+    args = tuple(signature.args)
+    if isinstance(dispatcher, Dispatcher) and args not in dispatcher.overloads:
+        # numba's own lock (reentrant, held by compile too): two threads asking for one
+        # function compile it once, and neither sees it half done
         with global_compiler_lock:
-            if LAW_ARGS not in law.overloads:
-                law.compile(LAW_SIGNATURE)
-                law.disable_compile()
-    return law
+            if args not in dispatcher.overloads:
+                dispatcher.compile(signature)
+                dispatcher.disable_compile()
+    return dispatcher
+
+
+def abi_compiled(law: Any) -> Any:
+    """``law`` (from :func:`compile_law`) with :data:`LAW_SIGNATURE` compiled
+    (:func:`compiled_to`), so that passing it to a loop compiled for :data:`LAW_TYPE` finds its
+    compiled code."""
+    return compiled_to(law, LAW_SIGNATURE)
 
 
 def fixed_tuple(a: Any, n: int) -> tuple[float, ...]:

@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 from numba import njit, prange, types
 
-from cyltrack.control.abi import LAW_TYPE
+from cyltrack.control.abi import LAW_TYPE, compiled_to
 from cyltrack.model.dynamics import accel_s
 from cyltrack.model.params import P_COUL, P_SIZE
 
@@ -574,15 +574,9 @@ BATCH_SIGNATURE = types.void(
 
 def compiled(dispatcher: Any) -> Any:
     """``dispatcher`` (:data:`rollout_one`, :data:`rollout_group` or :data:`batch_rollouts`)
-    compiled to its signature, on first use rather than at import (from the disk cache when it
-    holds it); then frozen, so a law is converted to the signature, never compiled anew."""
-    if not hasattr(dispatcher, "signatures"):  # NUMBA_DISABLE_JIT=1: plain Python
-        return dispatcher
-    if not dispatcher.signatures:
-        sig = BATCH_SIGNATURE if dispatcher is batch_rollouts else ENGINE_SIGNATURE
-        dispatcher.compile(sig)
-        dispatcher.disable_compile()
-    return dispatcher
+    compiled to its signature on first use rather than at import (:func:`compiled_to`)."""
+    return compiled_to(dispatcher,
+                       BATCH_SIGNATURE if dispatcher is batch_rollouts else ENGINE_SIGNATURE)
 
 
 #: what a run can keep
