@@ -3,8 +3,8 @@
 numba checks a cached function against its own source file only, yet the machine code it stores
 has the globals it read frozen in: constants and inlined functions from *other* modules. Edit
 ``PAD`` in ``control/rbf.py`` and every cached kernel that inlined it keeps the old value. So
-``cyltrack/__init__`` imports this module before any module with compiled code, and it sets
-``numba.config.CACHE_DIR`` (read when each cached dispatcher is created) to
+``cyltrack/__init__`` imports this module before any module with compiled code, and it points
+numba's cache directory (read when each cached dispatcher is created; how, below) at
 ``<base>/numba-<key>``, where ``key`` hashes every ``.py`` file of the package and its version:
 an edit anywhere in the package selects a new, empty directory; an unchanged tree (and every
 worker process importing it) reuses its own.
@@ -17,7 +17,7 @@ Each import marks its directory as used and removes sibling ``numba-<key>`` dire
 :data:`PRUNE_AFTER_DAYS` days; errors there are ignored (a removed directory only means a
 recompile).
 
-``CACHE_DIR`` is process-wide, so cached functions defined later in the process (a user's law
+The setting is process-wide, so cached functions defined later in the process (a user's law
 given to ``compile_law`` too) are stored under the key as well; numba still checks their own file.
 
 numba is not imported here (``import cyltrack`` stays cheap): the keyed directory goes into the

@@ -127,11 +127,11 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
     nd = len(controller.diag_names)
     keep_metrics = save in ("metrics", "both")
     keep_traj = save in ("trajectory", "both")
-    metrics = np.full((N, len(BATCH_METRICS), 3), np.nan)
+    # what is not saved is passed with 0 rows, which the engine reads as "not saved"
+    metrics = np.full((N if keep_metrics else 0, len(BATCH_METRICS), 3), np.nan)
     status = np.empty((N, 4), dtype=np.int64)
-    traj = ([np.empty((N, n1, 3)) for _ in range(4)] + [np.empty((N, n1, nd))] if keep_traj
-            else None)
-    no_traj = [np.zeros((0, n1, 3))] * 4 + [np.zeros((0, n1, nd))]
+    R = N if keep_traj else 0
+    traj = [np.empty((R, n1, 3)) for _ in range(4)] + [np.empty((R, n1, nd))]
     engine = compiled(batch_rollouts)
     p_model = nominal.pack().copy()
     gains = controller.gains.pack()
@@ -157,13 +157,12 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
                 D[i] = sample_disturbances(dist, prep.t, rng_d)
             if noise is not None:
                 Nq[i], Nqd[i] = noise.sample(n1, rng_n)
-        out_m = metrics[a:b] if keep_metrics else np.zeros((0, len(BATCH_METRICS), 3))
-        rec = [t[a:b] for t in traj] if traj is not None else no_traj
+        rec = [tr[a:b] for tr in traj]
         engine(controller.law, P, p_model, gains, state0, prep.dt, prep.substeps,
                (prep.Qd, prep.Qdd, prep.Qddd), D, np.ascontiguousarray(scale[a:b]), (Nq, Nqd),
                prep.tau_limit, prep.delay, prep.q0, prep.qd0, prep.bounds, nd, w0,
-               min(-(-c // LANES), 4 * get_num_threads()), out_m, status[a:b], tuple(rec[:4]),
-               rec[4])
+               min(-(-c // LANES), 4 * get_num_threads()), metrics[a:b], status[a:b],
+               tuple(rec[:4]), rec[4])
     div = status[:, 1].astype(bool)
     return BatchResult(
         metrics=metrics if keep_metrics else None, status=status,
@@ -171,7 +170,7 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         divergence_reason=tuple(REASONS[int(r)] for r in status[:, 3]),
         plants=tuple(plants), seeds=tuple(seeds_l), disturbance_scale=scale,
         window_start=float(w0 * prep.dt), config={**prep.config, "seed": None, "plant": None},
-        t=prep.t, q_d=prep.Qd, trajectories=None if traj is None else dict(zip(
+        t=prep.t, q_d=prep.Qd, trajectories=None if not keep_traj else dict(zip(
             ("q", "qd", "tau", "tau_cmd"), traj[:4], strict=True)),
-        diag=None if traj is None else {name: traj[4][:, :, i]
-                                        for i, name in enumerate(controller.diag_names)})
+        diag=None if not keep_traj else {name: traj[4][:, :, i]
+                                         for i, name in enumerate(controller.diag_names)})
