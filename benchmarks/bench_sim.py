@@ -111,6 +111,7 @@ def plain_prange(law, P, p_model, gains, state0, dt, substeps, ref, D, tau_limit
 def plain_batch(plants: list[ct.CylindricalArm], ctrl: ct.control.Controller,
                 arm: ct.CylindricalArm) -> np.ndarray:
     prep = prepare(arm, ctrl, REF, T)
+    ctrl = prep.controller or ctrl  # the law as this run prepares it (Controller.for_run)
     out = np.empty((len(plants), len(BATCH_METRICS), 3))
     state0 = np.ascontiguousarray(ctrl.initial_state(arm.params, DT), dtype=np.float64)
     plain_prange(ctrl.law, np.stack([p.pack() for p in plants]), arm.pack().copy(),
@@ -122,6 +123,7 @@ def plain_batch(plants: list[ct.CylindricalArm], ctrl: ct.control.Controller,
 
 def old_loop(arm: ct.CylindricalArm, ctrl: ct.control.Controller, prep) -> np.ndarray:  # type: ignore[no-untyped-def]
     """One rollout through the pre-engine loop (old_rollout.rollout_core); returns q."""
+    ctrl = prep.controller or ctrl  # the law as this run prepares it (Controller.for_run)
     n1 = prep.t.shape[0]
     outs = [np.empty((n1, 3)) for _ in range(4)]
     diag = np.empty((n1, len(ctrl.diag_names)))

@@ -19,7 +19,13 @@ from typer.testing import CliRunner
 
 from cyltrack.control import make
 from cyltrack.control.asmc_nn import ASMCNN, ASMCNNGains
-from cyltrack.control.rbf import RUN_SCALE_FLOOR, rbf_centres
+from cyltrack.control.rbf import (
+    RUN_SCALE_FLOOR,
+    covering_radius,
+    orbit_centres,
+    orbit_cover,
+    rbf_centres,
+)
 from cyltrack.control.regressor import RANK_RTOL, regressor, regressor_stats
 from cyltrack.model import CylindricalArm
 from cyltrack.reference import Constant, Sinusoid
@@ -170,6 +176,24 @@ def test_batch_and_single_runs_take_the_same_network_bit_for_bit() -> None:
         assert np.array_equal(batch.trajectories["tau"][i], single.tau)
         for name in single.diag:
             assert np.array_equal(batch.diag[name][i], single.diag[name]), name
+
+
+def test_orbit_cover_is_gonzalez_and_its_radius_against_scipy() -> None:
+    """orbit_cover's centres are orbit_centres' bit for bit; its radius, taken from the greedy
+    pass, is covering_radius's bit for bit and scipy's cdist's to rounding; and the greedy
+    property holds: no two centres closer than the radius."""
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 2.0 * math.pi, 1500)
+    orbit = np.column_stack([np.sin(k * t + rng.uniform()) for k in range(1, 10)])
+    orbit += 1e-3 * rng.standard_normal(orbit.shape)
+    for pts in (orbit, np.zeros((20, 9)), orbit[:5]):
+        c, r = orbit_cover(pts, 50)
+        assert np.array_equal(c, orbit_centres(pts, 50))
+        assert r == covering_radius(pts, c)
+        assert r == pytest.approx(cdist(pts, c).min(axis=1).max(), rel=1e-12, abs=1e-15)
+        if c.shape[0] > 1:
+            pair = cdist(c, c) + np.diag(np.full(c.shape[0], np.inf))
+            assert pair.min() >= r * (1 - 1e-12)
 
 
 # --------------------------------------------------------------------------------------------

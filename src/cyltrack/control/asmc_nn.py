@@ -147,7 +147,7 @@ from cyltrack.control.rbf import (
     network_layout,
     network_scales,
     nn_state,
-    orbit_centres,
+    orbit_cover,
     padded,
     rbf_centres,
     run_scales,
@@ -283,11 +283,15 @@ class ASMCNN(Controller):
             g = g.replace(q_c=tuple(q_c), q_s=tuple(q_s), qd_s=tuple(qd_s),  # type: ignore
                           s_s=tuple(qd_s))
         orbit = normalised_orbit(g, q_d, qd_d)
-        c = (orbit_centres(orbit, g.n_centres) if g.placement == "orbit"
-             else rbf_centres(g.n_centres, g.seed))
+        if g.placement == "orbit":
+            c, r = orbit_cover(orbit, g.n_centres)
+        else:
+            c = rbf_centres(g.n_centres, g.seed)
+            r = covering_radius(orbit, c) if g.width_spacing > 0 else 0.0
         # a covering radius of 0 (every sample of a short run is a centre) gives no spacing to
-        # scale from: the gains' width stays
-        r = covering_radius(orbit, c) if g.width_spacing > 0 and c.shape[0] >= 2 else 0.0
+        # scale from, nor does a single centre: the gains' width stays
+        if g.width_spacing == 0 or c.shape[0] < 2:
+            r = 0.0
         if r > 0.0:
             g = g.replace(width=g.width_spacing * r)  # type: ignore
         return ASMCNN(g, centres=c, placed=g.placement)

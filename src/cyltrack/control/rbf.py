@@ -212,6 +212,13 @@ def orbit_centres(points: FloatArray, n: int) -> FloatArray:
     minimize the maximum intercluster distance", Theoretical Computer Science 38, 1985): the
     centres cover the orbit within a radius r at most twice the smallest any k centres achieve,
     and no two are closer than r (:func:`covering_radius`)."""
+    return orbit_cover(points, n)[0]
+
+
+def orbit_cover(points: FloatArray, n: int) -> tuple[FloatArray, float]:
+    """:func:`orbit_centres` and their :func:`covering_radius`, equal to both bit for bit: the
+    greedy pass already holds each point's squared distance to its nearest centre, so the radius
+    costs no second pass over the orbit (half of a 10 s run's set-up, measured)."""
     p = np.asarray(points, dtype=np.float64)
     first = int(np.argmax(np.sum((p - p.mean(axis=0)) ** 2, axis=1)))
     chosen = [first]
@@ -222,7 +229,7 @@ def orbit_centres(points: FloatArray, n: int) -> FloatArray:
             break
         chosen.append(i)
         np.minimum(d2, np.sum((p - p[i]) ** 2, axis=1), out=d2)
-    return p[chosen].copy()
+    return p[chosen].copy(), float(np.sqrt(d2.max()))
 
 
 def covering_radius(points: FloatArray, centres: FloatArray) -> float:
