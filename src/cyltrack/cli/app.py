@@ -29,3 +29,24 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version, is
 
 #: the controllers reproduce, run and print compare by default
 DEFAULT_CONTROLLERS = ("asmc-nn", "smc", "fsmc", "pid", "ctc", "stsmc")
+
+#: every command's default output folder (a command's own files go in a subfolder of it)
+OUT = "cyltrack-out"
+
+
+def controllers_option(default: str) -> typer.models.OptionInfo:
+    """The one spelling for choosing controllers, in every command: ``--controllers a,b``,
+    repeatable (``--controllers a --controllers b``); ``--controller`` and ``-c`` are kept as
+    aliases (``run`` and ``print`` spelled it so before). ``default`` completes the help."""
+    return typer.Option("--controllers", "--controller", "-c",
+                        help="controller names, comma-separated or with the option repeated "
+                             f"(a built-in, a registered name or module:Class); default: "
+                             f"{default}")
+
+
+def controller_names(values: list[str] | None) -> list[str] | None:
+    """The names :func:`controllers_option` collected, commas split; None when none given."""
+    if not values:
+        return None
+    names = [s.strip() for v in values for s in v.split(",") if s.strip()]
+    return names or None

@@ -40,7 +40,14 @@ import typer
 from rich.markup import escape
 
 from cyltrack import control
-from cyltrack.cli.app import DEFAULT_CONTROLLERS, app, console
+from cyltrack.cli.app import (
+    DEFAULT_CONTROLLERS,
+    OUT,
+    app,
+    console,
+    controller_names,
+    controllers_option,
+)
 from cyltrack.metrics import METRIC_NAMES
 from cyltrack.model.arm import CylindricalArm
 from cyltrack.printing.contour import ContourError
@@ -197,16 +204,15 @@ def _positive(name: str, value: float | None) -> None:
 @app.command("print")
 def print_gcode(
     file: Annotated[Path, typer.Argument(help="G-code file (slicer, CNC, plasma or laser)")],
-    controller: Annotated[list[str] | None, typer.Option(
-        "--controller", "-c", help="controller name (repeat for several); default: the six "
-        "reproduce uses")] = None,
+    controller: Annotated[list[str] | None, controllers_option(
+        "the six reproduce uses")] = None,
     layers: Annotated[str | None, typer.Option(
         help="layers to print: '3', '3-5' or '0,2,5-7' (default: all)")] = None,
     moves: Annotated[int | None, typer.Option(
         help="only the first N segments (of the selected layers)")] = None,
     window: Annotated[str | None, typer.Option(
         help="time window 't0:t1' (s) of the selection's plan")] = None,
-    out: Annotated[Path, typer.Option(help="output directory")] = Path("cyltrack-out/print"),
+    out: Annotated[Path, typer.Option(help="output directory")] = Path(OUT) / "print",
     lenient: Annotated[bool, typer.Option(
         help="skip malformed G-code lines with a warning instead of failing")] = False,
     payload: Annotated[float, typer.Option(
@@ -247,7 +253,7 @@ def print_gcode(
 ) -> None:
     """Track a G-code toolpath with each controller; write contour-error metrics, figures and a
     GIF of the arm printing a layer. Exit 0 ok, 1 a run diverged, 2 bad input."""
-    names = list(controller) if controller else list(DEFAULT_CONTROLLERS)
+    names = controller_names(controller) or list(DEFAULT_CONTROLLERS)
     try:
         for n in names:
             control.resolve(n)  # cyltrack's, registered, an entry point or module:Class

@@ -34,7 +34,15 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 import cyltrack
 from cyltrack import control
-from cyltrack.cli.app import DEFAULT_CONTROLLERS, app, console
+from cyltrack.cli import tables as cli_tables
+from cyltrack.cli.app import (
+    DEFAULT_CONTROLLERS,
+    OUT,
+    app,
+    console,
+    controller_names,
+    controllers_option,
+)
 from cyltrack.model.paper import PaperArm, paper_sinusoid
 from cyltrack.sim.result import Result
 from cyltrack.sim.simulate import simulate
@@ -293,13 +301,12 @@ GcodeOpt = Annotated[Path | None, typer.Option(
 
 @app.command()
 def reproduce(
-    out: Annotated[Path, typer.Option(help="output directory")] = Path("cyltrack-out"),
+    out: Annotated[Path, typer.Option(help="output directory")] = Path(OUT),
     scenario: Annotated[list[str] | None, typer.Option(
         "--scenarios", help="scenario ids or TOML paths (repeat the option); default: the "
                             "paper's four")] = None,
-    controller: Annotated[list[str] | None, typer.Option(
-        "--controllers", help="controller names (repeat the option); default: "
-                              + ", ".join(DEFAULT_CONTROLLERS))] = None,
+    controller: Annotated[list[str] | None, controllers_option(
+        ", ".join(DEFAULT_CONTROLLERS))] = None,
     duration: DurationOpt = None,
     audit: AuditOpt = True,
     demo: PrintOpt = True,
@@ -314,9 +321,8 @@ def reproduce(
     Exit codes: 0 ok, 1 a run diverged (outputs still written), 2 bad input.
     """
     from cyltrack import scenarios
-    from cyltrack.report import tables
     ids = list(scenario) if scenario else list(scenarios.PAPER)
-    ctrls = list(controller) if controller else list(DEFAULT_CONTROLLERS)
+    ctrls = controller_names(controller) or list(DEFAULT_CONTROLLERS)
     try:
         _check_controllers(ctrls)
         scs = _resolve(ids, duration)
@@ -333,7 +339,7 @@ def reproduce(
             raise _bad(str(exc)) from None
     _, claims = write_outputs(runs, out, controllers=ctrls, command=_command(), audit=audit,
                               printing=printing, samples=samples, seed=seed)
-    console.print(tables.claims_markdown(claims), highlight=False)
+    console.print(cli_tables.claims_table(claims))
     if print_diverged:
         console.print("[yellow]diverged:[/yellow] a run of the demo print (see print/)")
     _finish(runs, out, audit=audit, demo=demo, extra_divergence=print_diverged)
@@ -343,10 +349,9 @@ def reproduce(
 def run(
     scenario: Annotated[str, typer.Argument(help="scenario id (e.g. paper/constant) or a path "
                                                  "to a scenario TOML file")],
-    controller: Annotated[list[str] | None, typer.Option(
-        help="controller name (repeat the option); default: the scenario's list, else "
-             + ", ".join(DEFAULT_CONTROLLERS))] = None,
-    out: Annotated[Path, typer.Option(help="output directory")] = Path("cyltrack-out"),
+    controller: Annotated[list[str] | None, controllers_option(
+        "the scenario's list, else " + ", ".join(DEFAULT_CONTROLLERS))] = None,
+    out: Annotated[Path, typer.Option(help="output directory")] = Path(OUT),
     duration: DurationOpt = None,
     audit: Annotated[bool, typer.Option(
         help="also write audit/ (the printed model and laws; reproduce writes it by default)")
@@ -360,18 +365,19 @@ def run(
 
     Exit codes: 0 ok, 1 a run diverged (outputs still written), 2 bad input.
     """
-    from cyltrack.report import tables
     try:
-        if controller:
-            _check_controllers(list(controller))
+        named = controller_names(controller)
+        if named:
+            _check_controllers(named)
         (sc,) = _resolve([scenario], duration)
     except ValueError as exc:
         raise _bad(str(exc)) from None
-    ctrls = list(controller) if controller else list(sc.controllers or DEFAULT_CONTROLLERS)
+    ctrls = named or list(sc.controllers or DEFAULT_CONTROLLERS)
     runs = simulate_all([sc], ctrls)
     df, _ = write_outputs(runs, out, controllers=ctrls, command=_command(), audit=audit,
                           samples=samples, seed=seed)
-    console.print(tables.markdown(df), highlight=False)
+    for table in cli_tables.metrics_tables(df):
+        console.print(table)
     for line in network_lines(runs):
         console.print(line, highlight=False, soft_wrap=True)
     _finish(runs, out, audit=audit)
@@ -421,8 +427,8 @@ def list_scenarios(
 
 
 @app.command()
-def audit(out: Annotated[Path, typer.Option(help="output directory")] = Path(
-        "cyltrack-out/audit")) -> None:
+def audit(out: Annotated[Path, typer.Option(help="output directory")] = Path(OUT) / "audit",
+          ) -> None:
     """Check the printed model and laws; write audit.csv, audit.md and figures into OUT."""
     df, _ = write_audit(out)
     for r in df.itertuples():

@@ -18,7 +18,8 @@ from typing import Annotated, Any
 
 import typer
 
-from cyltrack.cli.app import app, console
+from cyltrack.cli import tables as cli_tables
+from cyltrack.cli.app import OUT, app, console, controller_names, controllers_option
 
 
 def _bad(msg: str) -> typer.Exit:
@@ -26,19 +27,12 @@ def _bad(msg: str) -> typer.Exit:
     return typer.Exit(2)
 
 
-def _names(text: str | None) -> list[str] | None:
-    if text is None:
-        return None
-    return [s.strip() for s in text.split(",") if s.strip()]
-
-
 @app.command()
 def sweep(
     scenario: Annotated[str, typer.Argument(help="scenario id (see `cyltrack scenarios`)")],
     n: Annotated[int, typer.Option("--n", help="rollouts per controller")] = 100,
-    controllers: Annotated[str | None, typer.Option(
-        help="comma-separated controller names (default: the scenario's, else "
-             "asmc-nn,smc,fsmc)")] = None,
+    controllers: Annotated[list[str] | None, controllers_option(
+        "the scenario's, else asmc-nn,smc,fsmc")] = None,
     vary: Annotated[str | None, typer.Option(
         help="what to randomize, e.g. 'mass=0.3,payload=0:2,viscous=0:50,dist=0.5:1.5' "
              "(keys: mass inertia payload viscous coulomb dist onset noise_q noise_qd); "
@@ -50,7 +44,7 @@ def sweep(
         help="Dask scheduler address tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS)")
     ] = None,
     out: Annotated[Path | None, typer.Option(
-        help="output directory (default out/sweep/<scenario>)")] = None,
+        help=f"output directory (default {OUT}/sweep/<scenario>)")] = None,
     resume: Annotated[bool, typer.Option(
         help="require a sweep to resume in --out (re-running resumes anyway)")] = False,
     chunk: Annotated[int, typer.Option(help="rollouts per chunk (one task, one file)")] = 250,
@@ -61,11 +55,10 @@ def sweep(
 ) -> None:
     """N randomized rollouts per controller: per-rollout metrics, a summary, plots."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
-    from rich.table import Table
 
     from cyltrack import sweep as sw
 
-    out_dir = out if out is not None else Path("out") / "sweep" / scenario.replace("/", "_")
+    out_dir = out if out is not None else Path(OUT) / "sweep" / scenario.replace("/", "_")
     with Progress("[progress.description]{task.description}", BarColumn(),
                   MofNCompleteColumn(), TimeRemainingColumn(), console=console) as bar:
         task = bar.add_task("rollouts", total=None)
@@ -74,7 +67,8 @@ def sweep(
             bar.update(task, completed=done, total=total)
 
         try:
-            df = sw.run(scenario, n, controllers=_names(controllers), vary=vary, seed=seed,
+            df = sw.run(scenario, n, controllers=controller_names(controllers), vary=vary,
+                        seed=seed,
                         workers=workers, scheduler=scheduler, out=out_dir, resume=resume,
                         chunk=chunk, duration=duration, connect_timeout=connect_timeout,
                         progress=progress)
@@ -87,15 +81,7 @@ def sweep(
                           f"{out_dir}; run the same command again to resume")
             raise typer.Exit(130) from None
     summary = sw.summarize(df)
-    table = Table(title=f"{scenario}: {n} rollouts per controller")
-    for col in ("controller", "joint", "diverged", "RMSE median", "RMSE p95", "RMSE worst",
-                "peak |τ| p95"):
-        table.add_column(col, justify="right", no_wrap=True)
-    for _, r in summary.iterrows():
-        table.add_row(str(r.controller), str(r.joint), f"{r.diverged}/{r.n}",
-                      *(f"{r[c]:.4g}" for c in ("rmse_median", "rmse_p95", "rmse_worst",
-                                                 "peak_tau_p95")))
-    console.print(table)
+    console.print(cli_tables.sweep_table(f"{scenario}: {n} rollouts per controller", summary))
     if plots:
         from cyltrack.report.sweep import plot_sweep
 
@@ -144,7 +130,10 @@ TV_HELP = ("chattering bound (total variation of tau per second) per joint: one 
 @app.command()
 def tune(
     scenario: Annotated[str, typer.Argument(help="scenario id (see `cyltrack scenarios`)")],
-    controller: Annotated[str, typer.Option(help="controller name to tune")],
+    controller: Annotated[list[str], typer.Option(
+        "--controllers", "--controller", "-c",
+        help="the controller to tune (one name: a built-in, a registered name or "
+             "module:Class)")],
     trials: Annotated[int, typer.Option(help="trials to add to each study")] = 20,
     objective: Annotated[str, typer.Option(
         help="windowed tracking error: tip_rmse (m), or rmse, iae, ise, itae summed over "
@@ -162,17 +151,23 @@ def tune(
     duration: Annotated[float | None, typer.Option(help="override the duration, s")] = None,
     storage: Annotated[str | None, typer.Option(
         help="Optuna storage URL (default sqlite:///<out>/tune.db)")] = None,
-    out: Annotated[Path, typer.Option(help="directory of the default storage")] = Path("out"),
+    out: Annotated[Path, typer.Option(help="directory of the default storage")] = Path(OUT)
+    / "tune",
 ) -> None:
     """Tune a law's gains under actuator constraints (constrained TPE), resumably; judge them
     on held-out plants; print the kept set as TOML."""
     from cyltrack.sweep import tuning
 
+    names = controller_names(controller) or []
+    if len(names) != 1:
+        raise _bad(f"--controllers: tune takes one controller, got {len(names)}: "
+                   + ", ".join(names))
+    (controller_name,) = names
     cons = _constraints(tau_max, tv_max, bandwidth)
     try:
-        with console.status(f"tuning {controller} on {scenario} ({seeds} × {trials} trials, "
+        with console.status(f"tuning {controller_name} on {scenario} ({seeds} × {trials} trials, "
                             f"{mc} plants each; {holdout} held-out plants)"):
-            res = tuning.tune_seeds(scenario, controller, seeds=seeds, holdout=holdout,
+            res = tuning.tune_seeds(scenario, controller_name, seeds=seeds, holdout=holdout,
                                     trials=trials, objective=objective, mc=mc, vary=vary,
                                     seed=seed, duration=duration, storage=storage, out=out,
                                     constraints=cons)
@@ -217,8 +212,9 @@ def tune(
                       "no worse on the tuning or the held-out plants): keep the defaults, or "
                       "give more trials.")
     console.print(tuning.toml_snippet(
-        controller, c.gains,
-        f"cyltrack tune {scenario} --controller {controller}\nstudy {c.study_name}, trial "
+        controller_name, c.gains,
+        f"cyltrack tune {scenario} --controllers {controller_name}\nstudy {c.study_name}, "
+        f"trial "
         f"{c.number}, J = {c.value:.6g} {unit} ({objective}), "
         + ("feasible" if c.feasible else "INFEASIBLE")), markup=False, highlight=False,
         soft_wrap=True)
@@ -227,9 +223,8 @@ def tune(
 @app.command()
 def benchmark(
     scenario: Annotated[str, typer.Argument(help="scenario id (see `cyltrack scenarios`)")],
-    controllers: Annotated[str | None, typer.Option(
-        help="comma-separated controller names (default: every law with a search space)")
-    ] = None,
+    controllers: Annotated[list[str] | None, controllers_option(
+        "every law with a search space")] = None,
     trials: Annotated[int | None, typer.Option(help="trials per study (default: the budget)")
     ] = None,
     mc: Annotated[int | None, typer.Option(help="tuning plants per trial")] = None,
@@ -256,7 +251,7 @@ def benchmark(
              "workers must see --out")] = None,
     connect_timeout: Annotated[float, typer.Option(help="seconds to reach --scheduler")] = 5.0,
     out: Annotated[Path | None, typer.Option(
-        help="output directory (default out/benchmark/<scenario>)")] = None,
+        help=f"output directory (default {OUT}/benchmark/<scenario>)")] = None,
     plots: Annotated[bool, typer.Option(help="write figures/")] = True,
 ) -> None:
     """Every law tuned with one budget, judged on the same held-out plants: the league with
@@ -264,7 +259,6 @@ def benchmark(
     import time
 
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-    from rich.table import Table
 
     from cyltrack.sweep import benchmark as bm
 
@@ -277,7 +271,7 @@ def benchmark(
     except ValueError as exc:
         raise _bad(str(exc)) from None
     cons = _constraints(tau_max, tv_max, bandwidth)
-    out_dir = out if out is not None else Path("out") / "benchmark" / scenario.replace("/", "_")
+    out_dir = out if out is not None else Path(OUT) / "benchmark" / scenario.replace("/", "_")
     console.print(f"budget: {budget.describe()}"
                   + ("; sampled-data grid dt = 1, 0.5, 0.1 ms × delay 0, 1, 2" if robustness
                      else ""))
@@ -293,7 +287,7 @@ def benchmark(
             bar.update(ids[label], completed=done, total=total)  # type: ignore[arg-type]
 
         try:
-            res = bm.benchmark(scenario, controllers=_names(controllers), budget=budget,
+            res = bm.benchmark(scenario, controllers=controller_names(controllers), budget=budget,
                                objective=objective, constraints=cons,
                                vary=vary, seed=seed, duration=duration, robustness=robustness,
                                reference=reference, out=out_dir, workers=workers,
@@ -307,23 +301,9 @@ def benchmark(
                           f"kept in {out_dir}; run the same command again to resume")
             raise typer.Exit(130) from None
     unit = "m" if objective == "tip_rmse" else "SI"
-    table = Table(title=f"{scenario}: {budget.describe()}; ratio = mean / mean({res.reference})")
-    for col in ("controller", f"held-out mean [{unit}]", "ratio [95 % CI]", "verdict",
-                "feasible", "diverged", "in bounds", "peak/τmax", "chatter/bound",
-                "studies' spread", "defaults", "dt/delay worst"):
-        table.add_column(col, justify="right", no_wrap=True)
-    for _, r in res.league.iterrows():
-        ci = "" if r.controller == res.reference else f" [{r.ci_low:.3g}, {r.ci_high:.3g}]"
-        table.add_row(str(r.controller), f"{r.heldout_mean:.4g}", f"{r.ratio:.3g}{ci}",
-                      str(r.verdict), "yes" if r.tuned_feasible else "[red]no[/red]",
-                      str(r.diverged), str(r.within_bounds), f"{r.peak_ratio:.3g}",
-                      f"{r.tv_ratio:.3g}", f"{r.replicates_min:.3g}…{r.replicates_max:.3g}",
-                      f"{r.defaults_mean:.3g}" + (" [yellow]better[/yellow]"
-                                                  if r.defaults_better else ""),
-                      "" if r.sampled_worst != r.sampled_worst else
-                      f"×{r.sampled_worst:.3g}" + (f" ({r.sampled_diverged} div)"
-                                                   if r.sampled_diverged else ""))
-    console.print(table)
+    for table in cli_tables.league_tables(f"{scenario}: {budget.describe()}", res.league,
+                                          res.reference, unit):
+        console.print(table)
     better = list(res.league.loc[res.league.defaults_better, "controller"])
     if better:
         console.print(f"[yellow]the defaults beat the tuned set for:[/yellow] {', '.join(better)}")
