@@ -74,7 +74,8 @@ def test_scenarios_check(tmp_path: Path) -> None:
 def test_run_writes_every_file(tmp_path: Path) -> None:
     out = tmp_path / "o"
     res = runner.invoke(app, ["run", "paper/constant", "--controller", "smc", "--controller",
-                              "asmc-nn", "--duration", "0.2", "--out", str(out), "--no-audit"])
+                              "asmc-nn", "--duration", "0.2", "--out", str(out), "--no-audit",
+                              "--figures"])
     assert res.exit_code == 0, res.output
     df = pd.read_csv(out / "metrics.csv")
     assert list(df.columns) == ISSUE_COLUMNS
@@ -87,6 +88,17 @@ def test_run_writes_every_file(tmp_path: Path) -> None:
     assert figs == {"paper_constant-v1_response.png", "paper_constant-v1_error.png",
                     "paper_constant-v1_torque.png", "paper_constant-v1_network_asmc-nn.png"}
     assert not (out / "audit").exists()
+
+
+def test_run_writes_pngs_only_when_asked_and_the_report_always(tmp_path: Path) -> None:
+    out = tmp_path / "o"
+    res = runner.invoke(app, ["run", "paper/constant", "-c", "smc", "--duration", "0.2",
+                              "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert not (out / "figures").exists() and "figures/" not in res.output
+    page = (out / "report.html").read_text()
+    # the three figures of one controller, their traces as base64 float32 typed arrays
+    assert page.count('class="figure"') == 3 and '"dtype":"f4"' in page
 
 
 def test_run_accepts_a_toml_path(tmp_path: Path) -> None:

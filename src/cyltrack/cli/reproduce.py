@@ -200,10 +200,11 @@ def demo_print(gcode: Path, controllers: list[str], out: Path) -> tuple[html.Pri
 
 def write_outputs(runs: Runs, out: Path, *, controllers: list[str], command: str,
                   audit: bool = True, printing: html.PrintSection | None = None,
-                  samples: int = 0, seed: int = 0) -> tuple[pd.DataFrame, list[tables.Claim]]:
-    """metrics.csv/.md, metrics_whole.csv, margins.csv, claims.md/.csv, figures/, audit/ and
-    report.html for ``runs``; the claims from ``samples`` paired samples per scenario (0: no
-    claims are judged)."""
+                  samples: int = 0, seed: int = 0, pngs: bool = True,
+                  ) -> tuple[pd.DataFrame, list[tables.Claim]]:
+    """metrics.csv/.md, metrics_whole.csv, margins.csv, claims.md/.csv, figures/ (the PNGs,
+    with ``pngs``), audit/ and report.html for ``runs``; the claims from ``samples`` paired
+    samples per scenario (0: no claims are judged)."""
     import pandas as pd
 
     from cyltrack import margins
@@ -228,7 +229,7 @@ def write_outputs(runs: Runs, out: Path, *, controllers: list[str], command: str
             whole_rows += tables.rows(sc_id, name, mw, res.diverged)
         all_rows += sc_rows
         specs = scenario_figures(sc_id, results)
-        for spec in specs:
+        for spec in specs if pngs else ():
             figures.save_spec(spec, out / "figures")
         sc_mf = (pd.concat(sc_margins, ignore_index=True) if sc_margins
                  else margins.frame([], scenario=sc_id))
@@ -273,9 +274,10 @@ OUTPUTS = ("metrics.csv", "metrics.md", "metrics_whole.csv", "margins.csv", "cla
            "claims.csv", "figures/", "report.html")
 
 
-def _finish(runs: Runs, out: Path, *, audit: bool, demo: bool = False,
+def _finish(runs: Runs, out: Path, *, audit: bool, demo: bool = False, pngs: bool = True,
             extra_divergence: bool = False) -> None:
-    wrote = [*OUTPUTS, *(["audit/"] if audit else []), *(["print/"] if demo else [])]
+    wrote = [*(o for o in OUTPUTS if pngs or o != "figures/"), *(["audit/"] if audit else []),
+             *(["print/"] if demo else [])]
     console.print(f"wrote {out}/: {', '.join(wrote)}", highlight=False)
     div = _diverged(runs)
     if div or extra_divergence:
@@ -290,6 +292,10 @@ DurationOpt = Annotated[float | None, typer.Option(
 AuditOpt = Annotated[bool, typer.Option(help="also write audit/ (the printed model and laws)")]
 PrintOpt = Annotated[bool, typer.Option(
     "--print/--no-print", help="also track a G-code part with the controllers (print/)")]
+FiguresOpt = Annotated[bool, typer.Option(
+    "--figures/--no-figures",
+    help="also write the figures as PNGs in figures/ (report.html always has them, "
+         "interactive); matplotlib's drawing is most of a run's time")]
 SamplesOpt = Annotated[int, typer.Option(
     min=0, help="paired samples of each scenario's uncertainty (its [vary] table) on which the "
                 "claims are judged, every controller on the same draws (0: judge none)")]
@@ -310,6 +316,7 @@ def reproduce(
     duration: DurationOpt = None,
     audit: AuditOpt = True,
     demo: PrintOpt = True,
+    pngs: FiguresOpt = True,
     gcode: GcodeOpt = None,
     samples: SamplesOpt = 30,
     seed: SeedOpt = 0,
@@ -338,11 +345,12 @@ def reproduce(
         except ValueError as exc:  # a malformed or unreachable G-code file
             raise _bad(str(exc)) from None
     _, claims = write_outputs(runs, out, controllers=ctrls, command=_command(), audit=audit,
+                              pngs=pngs,
                               printing=printing, samples=samples, seed=seed)
     console.print(cli_tables.claims_table(claims))
     if print_diverged:
         console.print("[yellow]diverged:[/yellow] a run of the demo print (see print/)")
-    _finish(runs, out, audit=audit, demo=demo, extra_divergence=print_diverged)
+    _finish(runs, out, audit=audit, demo=demo, pngs=pngs, extra_divergence=print_diverged)
 
 
 @app.command()
@@ -360,8 +368,10 @@ def run(
         min=0, help="paired samples of the scenario's uncertainty for claims.md/.csv (0: judge "
                     "no claim, the quick look)")] = 0,
     seed: SeedOpt = 0,
+    pngs: FiguresOpt = False,
 ) -> None:
-    """Run one scenario with the given controllers; write the same files as reproduce.
+    """Run one scenario with the given controllers; write the same files as reproduce (the
+    PNG figures only with --figures: report.html has them, interactive).
 
     Exit codes: 0 ok, 1 a run diverged (outputs still written), 2 bad input.
     """
@@ -375,12 +385,13 @@ def run(
     ctrls = named or list(sc.controllers or DEFAULT_CONTROLLERS)
     runs = simulate_all([sc], ctrls)
     df, _ = write_outputs(runs, out, controllers=ctrls, command=_command(), audit=audit,
+                          pngs=pngs,
                           samples=samples, seed=seed)
     for table in cli_tables.metrics_tables(df):
         console.print(table)
     for line in network_lines(runs):
         console.print(line, highlight=False, soft_wrap=True)
-    _finish(runs, out, audit=audit)
+    _finish(runs, out, audit=audit, pngs=pngs)
 
 
 def network_lines(runs: Runs) -> list[str]:

@@ -45,15 +45,13 @@ diag: s1-s3, K1-K3.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar, cast
+from typing import ClassVar
 
 import numpy as np
 
-from cyltrack.control import sampled
 from cyltrack.control.abi import compile_law
-from cyltrack.control.base import Controller, Gains, Triple
+from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.sliding import (
     DISCRETISATIONS,
     SWITCHES,
@@ -123,8 +121,10 @@ def asmc_gain_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, 
             state[lane, j] = lo if k < lo else (hi if k > hi else k)
 
 
-class AdaptiveGainSMC(Controller):
+class AdaptiveGainSMC(SwitchingController):
     """SMC with an adaptive switching gain (see the module docstring)."""
+
+    switch_gain = "k_max"  # the number at the largest gain the adaptation can reach
 
     name = "asmc-gain"
     gains_type = AdaptiveGainSMCGains
@@ -136,14 +136,3 @@ class AdaptiveGainSMC(Controller):
         st = np.zeros(3)
         st[0:3] = self.gains.k0  # type: ignore[attr-defined]
         return st
-
-    def sampled_data_check(self, nominal: ArmParameters, dt: float, *,
-                           q_min: Sequence[float] | None = None,
-                           q_max: Sequence[float] | None = None) -> list[sampled.SampledDataRecord]:
-        """dt·(K_D + K_max sw'(0))/min M̂_jj per joint, bound 2: the SMC number at the largest
-        gain the adaptation can reach (:func:`cyltrack.control.sampled.switching_records`)."""
-        g = cast(AdaptiveGainSMCGains, self.gains)
-        return sampled.switching_records(self.name, nominal, dt, kd=g.kd, k=g.k_max, eps=g.eps,
-                                         switch=g.switch,
-                                         implicit=g.discretisation == "implicit",
-                                         q_min=q_min, q_max=q_max)

@@ -129,15 +129,13 @@ diag: s1-s3, tau_nn1-tau_nn3, W_norm (Frobenius, the bias weights included).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar, cast
+from typing import Any, ClassVar
 
 import numpy as np
 
-from cyltrack.control import sampled
 from cyltrack.control.abi import compile_law, triple
-from cyltrack.control.base import Controller, Gains, Triple
+from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.rbf import (
     N_IN,
     NN_DIAG,
@@ -236,7 +234,7 @@ def normalised_orbit(gains: ASMCNNGains, q_d: FloatArray, qd_d: FloatArray) -> F
                       qd_d / np.asarray(gains.qd_s), np.zeros((n, N_IN - 6))])
 
 
-class ASMCNN(Controller):
+class ASMCNN(SwitchingController):
     """The paper's ASMC-NN, corrected (see the module docstring).
 
     ``centres`` (k × 9, k ≤ n_centres, normalised units) are the network's centres, as
@@ -308,15 +306,3 @@ class ASMCNN(Controller):
                           "n_placed": int(c.shape[0]) if c is not None else
                           int(self.gains.n_centres)}  # type: ignore[attr-defined]
         return out
-
-    def sampled_data_check(self, nominal: ArmParameters, dt: float, *,
-                           q_min: Sequence[float] | None = None,
-                           q_max: Sequence[float] | None = None) -> list[sampled.SampledDataRecord]:
-        """The SMC part's dt·(K_D + K sw'(0))/min M̂_jj, bound 2, as :mod:`.smc`
-        (:func:`cyltrack.control.sampled.switching_records`). τ_NN is left out: it depends on s
-        through the learned weights, with no slope fixed in advance."""
-        g = cast(ASMCNNGains, self.gains)
-        return sampled.switching_records(self.name, nominal, dt, kd=g.kd, k=g.k, eps=g.eps,
-                                         switch=g.switch,
-                                         implicit=g.discretisation == "implicit",
-                                         q_min=q_min, q_max=q_max)

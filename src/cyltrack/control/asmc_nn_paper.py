@@ -18,13 +18,11 @@ seed as :mod:`.asmc_nn`. diag: s1-s3, tau_nn1-tau_nn3, W_norm.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar, cast
+from typing import ClassVar
 
-from cyltrack.control import sampled
 from cyltrack.control.abi import compile_law, triple
-from cyltrack.control.base import Controller, Gains, Triple
+from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.rbf import (
     NN_DIAG,
     SCALES_FIELDS,
@@ -76,7 +74,7 @@ def asmc_nn_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_o
                   tau_out, diag)
 
 
-class ASMCNNPaper(Controller):
+class ASMCNNPaper(SwitchingController):
     """The printed ASMC-NN (see the module docstring)."""
 
     name = "asmc-nn-paper"
@@ -87,14 +85,3 @@ class ASMCNNPaper(Controller):
 
     def initial_state(self, model: ArmParameters, dt: float) -> FloatArray:
         return nn_state(self.gains.n_centres, self.gains.seed)  # type: ignore[attr-defined]
-
-    def sampled_data_check(self, nominal: ArmParameters, dt: float, *,
-                           q_min: Sequence[float] | None = None,
-                           q_max: Sequence[float] | None = None) -> list[sampled.SampledDataRecord]:
-        """dt·K sw'(0)/min M̂_jj per joint (no K_D), bound 2, as the corrected laws
-        (:func:`cyltrack.control.sampled.switching_records`). With the printed sign the sampled
-        loop is s⁺ = (1 + dt·g/M) s: unstable at any period, whatever this number says."""
-        g = cast(ASMCNNPaperGains, self.gains)
-        return sampled.switching_records(self.name, nominal, dt, kd=(0.0, 0.0, 0.0), k=g.k,
-                                         eps=g.eps, switch=g.switch, implicit=False,
-                                         q_min=q_min, q_max=q_max)

@@ -257,3 +257,30 @@ class Controller:
         (:class:`~cyltrack.control.sampled.SampledDataWarning`) for each over its bound.
         Empty here: a law with no such number (a user's own law, unless it says)."""
         return []
+
+
+class SwitchingController(Controller):
+    """A law of the SMC family: its sampled-data number is the switching one, dt·(K_D + K
+    sw'(0))/min M̂_jj per joint, bound 2 (:func:`cyltrack.control.sampled.switching_records`),
+    read from its gains: ``kd`` (none for the printed laws: 0), the gain named
+    :attr:`switch_gain`, ``eps``, ``switch`` and ``discretisation`` (none: explicit).
+
+    ASMC-NN's τ_NN is left out: it depends on s through the learned weights, with no slope
+    fixed in advance. For the printed laws (no K_D) the number is the corrected laws' one; with
+    the printed sign their sampled loop is s⁺ = (1 + dt·g/M) s, unstable at any period whatever
+    the number says."""
+
+    #: the gains field that multiplies the switching function (the adaptive law: its ceiling)
+    switch_gain: ClassVar[str] = "k"
+
+    def sampled_data_check(self, nominal: ArmParameters, dt: float, *,
+                           q_min: Sequence[float] | None = None,
+                           q_max: Sequence[float] | None = None) -> list[SampledDataRecord]:
+        from cyltrack.control import sampled
+
+        g = self.gains
+        return sampled.switching_records(
+            self.name, nominal, dt, kd=getattr(g, "kd", (0.0, 0.0, 0.0)),
+            k=getattr(g, self.switch_gain), eps=g.eps, switch=g.switch,  # type: ignore[attr-defined]
+            implicit=getattr(g, "discretisation", "explicit") == "implicit",
+            q_min=q_min, q_max=q_max)

@@ -70,15 +70,13 @@ diag: s1, s2, s3.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar, cast
+from typing import ClassVar
 
 from numba import njit
 
-from cyltrack.control import sampled
 from cyltrack.control.abi import compile_law, triple
-from cyltrack.control.base import Controller, Gains, Triple
+from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.sliding import (
     DISCRETISATIONS,
     SWITCHES,
@@ -88,7 +86,6 @@ from cyltrack.control.sliding import (
     switch,
 )
 from cyltrack.model.dynamics import has_coulomb, mass_diag_s
-from cyltrack.model.params import ArmParameters
 
 
 @dataclass(frozen=True)
@@ -158,7 +155,7 @@ def smc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC, model, dt, tau_out, diag)
 
 
-class SMC(Controller):
+class SMC(SwitchingController):
     """Corrected sliding-mode control (see the module docstring)."""
 
     name = "smc"
@@ -166,14 +163,3 @@ class SMC(Controller):
     law = staticmethod(smc_law)
     delta_form = "corrected"
     diag_names = ("s1", "s2", "s3")
-
-    def sampled_data_check(self, nominal: ArmParameters, dt: float, *,
-                           q_min: Sequence[float] | None = None,
-                           q_max: Sequence[float] | None = None) -> list[sampled.SampledDataRecord]:
-        """dt·(K_D + K sw'(0))/min M̂_jj per joint, bound 2
-        (:func:`cyltrack.control.sampled.switching_records`)."""
-        g = cast(SMCGains, self.gains)
-        return sampled.switching_records(self.name, nominal, dt, kd=g.kd, k=g.k, eps=g.eps,
-                                         switch=g.switch,
-                                         implicit=g.discretisation == "implicit",
-                                         q_min=q_min, q_max=q_max)

@@ -22,17 +22,14 @@ diag: s1, s2, s3.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar, cast
+from typing import ClassVar
 
 from numba import njit
 
-from cyltrack.control import sampled
 from cyltrack.control.abi import compile_law
-from cyltrack.control.base import Controller, Gains, Triple
+from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.sliding import SWITCHES, sliding_terms, switch
-from cyltrack.model.params import ArmParameters
 
 
 @dataclass(frozen=True)
@@ -71,7 +68,7 @@ def smc_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, 
     smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC_PAPER, model, tau_out, diag)
 
 
-class SMCPaper(Controller):
+class SMCPaper(SwitchingController):
     """The printed SMC (see the module docstring): diverges by construction."""
 
     name = "smc-paper"
@@ -79,14 +76,3 @@ class SMCPaper(Controller):
     law = staticmethod(smc_paper_law)
     delta_form = "printed"
     diag_names = ("s1", "s2", "s3")
-
-    def sampled_data_check(self, nominal: ArmParameters, dt: float, *,
-                           q_min: Sequence[float] | None = None,
-                           q_max: Sequence[float] | None = None) -> list[sampled.SampledDataRecord]:
-        """dt·K sw'(0)/min M̂_jj per joint (no K_D), bound 2, as the corrected laws
-        (:func:`cyltrack.control.sampled.switching_records`). With the printed sign the sampled
-        loop is s⁺ = (1 + dt·g/M) s: unstable at any period, whatever this number says."""
-        g = cast(SMCPaperGains, self.gains)
-        return sampled.switching_records(self.name, nominal, dt, kd=(0.0, 0.0, 0.0), k=g.k,
-                                         eps=g.eps, switch=g.switch, implicit=False,
-                                         q_min=q_min, q_max=q_max)

@@ -9,6 +9,9 @@ pixel columns. Lines are SVG scatter traces (not WebGL), so the page renders wit
 
 from __future__ import annotations
 
+import base64
+from typing import Any
+
 import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
@@ -30,51 +33,91 @@ def decimate(x: FloatArray, y: FloatArray, max_points: int = MAX_POINTS
     return np.asarray(xs, dtype=np.float32), np.asarray(ys, dtype=np.float32)
 
 
-def to_plotly(spec: FigureSpec, max_points: int = MAX_POINTS) -> go.Figure:
-    """One subplot per panel, one scatter trace per line (legend entries grouped by label)."""
-    fig = make_subplots(rows=spec.nrows, cols=spec.ncols,
-                        subplot_titles=[p.title for p in spec.panels],
-                        horizontal_spacing=0.07, vertical_spacing=0.12)
+def _axis(i: int) -> str:
+    """The axis suffix of panel ``i`` (row-major, as ``make_subplots`` numbers them)."""
+    return "" if i == 0 else str(i + 1)
+
+
+def _typed(v: FloatArray) -> dict[str, str]:
+    """A float array as plotly.js's typed-array spec (base64 float32), as plotly's own JSON
+    encoder writes numpy arrays: a third of the decimal text."""
+    a = np.ascontiguousarray(v, dtype=np.float32)
+    out = {"dtype": "f4", "bdata": base64.b64encode(a.tobytes()).decode("ascii")}
+    if a.ndim > 1:
+        out["shape"] = ", ".join(str(n) for n in a.shape)
+    return out
+
+
+def figure_dict(spec: FigureSpec, max_points: int = MAX_POINTS, *, encode: bool = False
+                ) -> dict[str, Any]:
+    """The plotly figure of ``spec`` as plain data (``{"data": [...], "layout": {...}}``): one
+    subplot per panel, one scatter trace per line, legend entries grouped by label.
+
+    Built as dicts, not as validated ``graph_objects`` (the subplot grid alone is laid out by
+    ``make_subplots``): validating every trace was most of a report's time (0.2-0.6 s a
+    figure, measured on a loaded 2-vCPU Xeon), for data this function makes itself. ``encode``:
+    arrays as plotly.js typed-array specs (for the page), else numpy arrays."""
+    arr: Any = _typed if encode else (lambda v: v)
+    grid = make_subplots(rows=spec.nrows, cols=spec.ncols,
+                         subplot_titles=[p.title for p in spec.panels],
+                         horizontal_spacing=0.07, vertical_spacing=0.12)
+    layout = grid.to_plotly_json()["layout"]
+    data: list[dict[str, Any]] = []
+    shapes: list[dict[str, Any]] = []
     colours: dict[str, str] = {}
     shown: set[str] = set()
     for i, panel in enumerate(spec.panels):
-        row, col = i // spec.ncols + 1, i % spec.ncols + 1
+        ax = _axis(i)
+        ref = {"xaxis": f"x{ax}", "yaxis": f"y{ax}"}
         for ln in panel.lines:
             colour = ln.color or colours.setdefault(ln.label,
                                                     PALETTE[len(colours) % len(PALETTE)])
             x, y = decimate(ln.x, ln.y, max_points)
-            fig.add_trace(go.Scatter(x=x, y=y, mode="lines", name=ln.label,
-                                     legendgroup=ln.label, showlegend=ln.label not in shown,
-                                     line={"color": colour, "width": 1.3,
-                                           "dash": "dash" if ln.dashed else "solid"}),
-                          row=row, col=col)
+            data.append({"type": "scatter", "x": arr(x), "y": arr(y), "mode": "lines",
+                         "name": ln.label,
+                         "legendgroup": ln.label, "showlegend": ln.label not in shown,
+                         "line": {"color": colour, "width": 1.3,
+                                  "dash": "dash" if ln.dashed else "solid"}, **ref})
             shown.add(ln.label)
         if panel.heatmap is not None:
             h = panel.heatmap
-            fig.add_trace(go.Heatmap(x=h.x, y=h.y, z=h.z, colorscale="RdBu", reversescale=True,
-                                     zmid=0.0, colorbar={"title": {"text": h.label}},
-                                     name=h.label), row=row, col=col)
+            data.append({"type": "heatmap", "x": arr(h.x), "y": arr(h.y), "z": arr(h.z),
+                         "colorscale": "RdBu", "reversescale": True, "zmid": 0.0,
+                         "colorbar": {"title": {"text": h.label}}, "name": h.label, **ref})
             if h.zero_contour:
-                fig.add_trace(go.Contour(x=h.x, y=h.y, z=h.z, showscale=False,
-                                         contours={"start": 0.0, "end": 0.0, "size": 1.0,
-                                                   "coloring": "none"},
-                                         line={"color": "black", "width": 1.5},
-                                         name="λ_min = 0", showlegend=False),
-                              row=row, col=col)
-        for xv in panel.vlines:
-            fig.add_vline(x=xv, line={"color": "red", "width": 0.8}, row=row, col=col)
-        fig.update_xaxes(title_text=panel.xlabel, row=row, col=col)
-        fig.update_yaxes(title_text=panel.ylabel, row=row, col=col,
-                         type="log" if panel.logy else "linear")
-    fig.update_layout(title={"text": spec.title}, height=330 * spec.nrows + 90,
-                      margin={"l": 60, "r": 30, "t": 80, "b": 50}, template="plotly_white",
-                      legend={"font": {"size": 10}})
-    return fig
+                data.append({"type": "contour", "x": arr(h.x), "y": arr(h.y), "z": arr(h.z),
+                             "showscale": False,
+                             "contours": {"start": 0.0, "end": 0.0, "size": 1.0,
+                                          "coloring": "none"},
+                             "line": {"color": "black", "width": 1.5}, "name": "λ_min = 0",
+                             "showlegend": False, **ref})
+        shapes += [{"type": "line", "x0": xv, "x1": xv, "xref": f"x{ax}", "y0": 0, "y1": 1,
+                    "yref": f"y{ax} domain", "line": {"color": "red", "width": 0.8}}
+                   for xv in panel.vlines]
+        layout[f"xaxis{ax}"]["title"] = {"text": panel.xlabel}
+        layout[f"yaxis{ax}"]["title"] = {"text": panel.ylabel}
+        layout[f"yaxis{ax}"]["type"] = "log" if panel.logy else "linear"
+    layout.update(title={"text": spec.title}, height=330 * spec.nrows + 90,
+                  margin={"l": 60, "r": 30, "t": 80, "b": 50}, template=_template(),
+                  legend={"font": {"size": 10}}, shapes=shapes)
+    return {"data": data, "layout": layout}
+
+
+def _template() -> dict[str, Any]:
+    import plotly.io as pio
+
+    return pio.templates["plotly_white"].to_plotly_json()
+
+
+def to_plotly(spec: FigureSpec, max_points: int = MAX_POINTS) -> go.Figure:
+    """:func:`figure_dict` as a ``plotly.graph_objects.Figure`` (validated), for a notebook."""
+    return go.Figure(figure_dict(spec, max_points))
 
 
 def to_div(spec: FigureSpec, max_points: int = MAX_POINTS) -> str:
     """The figure as an HTML ``<div>`` (no plotly.js: the page inlines it once)."""
-    return to_plotly(spec, max_points).to_html(full_html=False, include_plotlyjs=False,
-                                               div_id=f"fig-{spec.name}",
-                                               config={"displaylogo": False,
-                                                       "responsive": True})
+    import plotly.io as pio
+
+    return pio.to_html(figure_dict(spec, max_points, encode=True), full_html=False,
+                       include_plotlyjs=False, div_id=f"fig-{spec.name}", validate=False,
+                       config={"displaylogo": False, "responsive": True})
