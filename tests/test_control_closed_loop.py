@@ -1,11 +1,11 @@
 """The controllers in closed loop with the arm: Lyapunov decrease, sliding dynamics, the printed
-laws' divergence (PAPER_NOTES §3), what the network learns under model mismatch, bounded weights,
+laws' divergence (docs: *Audit*, §2), what the network learns under model mismatch, bounded weights,
 and every registered law on the physical set-point.
 
-Reference values come from outside the simulator: the closed forms of PAPER_NOTES §2 (written out
-here), the exact zero-order-hold recursion of the decoupled prismatic joint (a double integrator
-with a piecewise-constant input, which RK4 integrates exactly), scipy's DOP853 on the
-continuous-time loop, and the numbers PAPER_NOTES §3 states.
+Reference values come from outside the simulator: the closed forms of the docs' *Corrections*, §1
+(written out here), the exact zero-order-hold recursion of the decoupled prismatic joint (a
+double integrator with a piecewise-constant input, which RK4 integrates exactly), scipy's DOP853
+on the continuous-time loop, and the numbers the docs' *Audit*, §2, states.
 
 Sign conventions: e = q_d − q, s = ė + λe, and with the nominal model's τ_m
 (:mod:`cyltrack.control.sliding`) the plant obeys M ṡ + C s = −(τ − τ_m) + Δ with
@@ -37,7 +37,7 @@ ARM = CylindricalArm()
 P = ARM.params
 LAM = 10.0  # the default λ of every sliding law
 
-#: the paper's literal set-point, from rest at 0 (PAPER_NOTES §4)
+#: the paper's literal set-point, from rest at 0 (docs: *Choices*, §1)
 PAPER_TARGET = np.array([math.pi / 3, math.pi / 2, math.pi])
 PAPER_SETPOINT = Constant(PAPER_TARGET)
 #: the same step within the arm's limits
@@ -57,7 +57,7 @@ EXPLICIT = {"switch": "ratio", "discretisation": "explicit"}
 
 
 # --------------------------------------------------------------------------------------------
-# closed forms of PAPER_NOTES §2, vectorised over samples (rows)
+# closed forms of the docs' *Corrections*, §1, vectorised over samples (rows)
 
 
 def mass_diag(p: ArmParameters, q: np.ndarray) -> np.ndarray:
@@ -107,7 +107,7 @@ def increases(V: np.ndarray) -> np.ndarray:
 def test_smc_lyapunov_decreases_in_continuous_time() -> None:
     """Evaluated continuously (scipy DOP853, no zero-order hold), the corrected law makes
     V = ½ sᵀMs non-increasing to round-off at every one of 2001 samples over 1 s: the
-    Lyapunov argument of PAPER_NOTES §3 holds for the law as implemented."""
+    Lyapunov argument of the docs' *Corrections*, §2, holds for the law as implemented."""
     ctrl = make("smc", **EXPLICIT)
     gains, model = ctrl.gains.pack(), ARM.pack().copy()
     state = ctrl.initial_state(P, 1e-3).reshape(1, -1)  # one lane
@@ -225,7 +225,7 @@ def test_smc_error_decays_as_exp_minus_lambda_t_on_the_surface() -> None:
 
 @pytest.mark.parametrize("name", PRINTED)
 def test_printed_laws_diverge_on_the_paper_setpoint(name: str, record_figure: Record) -> None:
-    """PAPER_NOTES §3: from q(0) = 0 toward (π/3, π/2, π) the error after 5 s is
+    """The docs' *Audit*, §2: from q(0) = 0 toward (π/3, π/2, π) the error after 5 s is
     (2.49, 18.75, 35.35) — the printed sign is positive feedback on s."""
     res = simulate(ARM, make(name), PAPER_SETPOINT, 5.0, q0=np.zeros(3))
     assert res.t[-1] == pytest.approx(5.0)

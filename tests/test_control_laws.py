@@ -1,7 +1,7 @@
 """Each control law of :mod:`cyltrack.control`, single-stepped against its equation by hand.
 
 Every expected torque is written out here term by term from the law's docstring, with the arm's
-closed-form dynamics of PAPER_NOTES §2 (payload 0):
+closed-form dynamics of the docs' *Corrections*, §1 (payload 0):
 
     M(q)     = diag( J0 + m3 (q3 − c3)²,  m2 + m3,  m3 ),   J0 = ½ m1 l1² + ½ m2 l1² + I3
     C(q, q̇)  = m3 (q3 − c3) · [[ q̇3, 0, θ̇1 ], [ 0, 0, 0 ], [ −θ̇1, 0, 0 ]]
@@ -52,7 +52,7 @@ EPS = np.array([0.01, 2.0, 0.5])  # |s|/ε = 40, 0.275, 1.8: sat both saturated 
 
 
 # --------------------------------------------------------------------------------------------
-# closed forms (PAPER_NOTES §2), written here from the parameters' fields
+# closed forms (docs: *Corrections*, §1), written here from the parameters' fields
 
 
 def mass(p: ArmParameters, q: np.ndarray) -> np.ndarray:

@@ -1,7 +1,7 @@
 """The sliding laws in discrete time: the sampled-data numbers, the implicit steps against their
 defining relations, closed forms of the sampled loop, and the warning before a run.
 
-Reference values are written out here from the model's closed forms (PAPER_NOTES §2):
+Reference values are written out here from the model's closed forms (docs: *Corrections*, §1):
 
     M(q) = diag( J0 + m3 (q3 − c3)² + m_p q3²,  m2 + m3 + m_p,  m3 + m_p ),
     J0 = ½ m1 l1² + ½ m2 l1² + I3,

@@ -127,7 +127,7 @@ def free_motion_drift(arm: CylindricalArm, x0: np.ndarray, duration: float = 5.0
 
 
 def test_energy_drift_of_the_default_arm(record_figure: Callable[[str, float], None]) -> None:
-    """The figure quoted in PAPER_NOTES §2 (Table 1 arm, 5 s of free motion)."""
+    """The figure quoted in the docs' *Corrections*, §1 (Table 1 arm, 5 s of free motion)."""
     x0 = np.array([0.0, 0.3, 0.6, 2.0, 0.5, 0.3])
     drift = free_motion_drift(CylindricalArm(), x0)
     record_figure("energy drift, free motion 5 s, DOP853 tol 1e-12", drift)

@@ -2,11 +2,12 @@
 
 Pinocchio (``pin``: crba, nonLinearEffects, rnea, aba, computeCoriolisMatrix) and MuJoCo
 (mj_fullM, qfrc_bias, mj_inverse, mj_forward) build the dynamics from the link inertials of
-:func:`cyltrack.model.urdf_string`; CylindricalArm uses the closed form of PAPER_NOTES §2. They
-must agree on M, C q̇ + G, inverse and forward dynamics to 1e-9 norm-wise relative error,
-‖a − b‖ / max(‖b‖, 1) with b the engine's value, over 1000 seeded random states per arm (half
-inside the joint limits, half anywhere in a box three times as wide), with and without a 2.5 kg tip
-payload. Friction is not in the URDF, so the arm here has none (the default).
+:func:`cyltrack.model.urdf_string`; CylindricalArm uses the closed form of the docs'
+*Corrections*, §1. They must agree on M, C q̇ + G, inverse and forward dynamics to 1e-9
+norm-wise relative error, ‖a − b‖ / max(‖b‖, 1) with b the engine's value, over 1000 seeded
+random states per arm (half inside the joint limits, half anywhere in a box three times as
+wide), with and without a 2.5 kg tip payload. Friction is not in the URDF, so the arm here
+has none (the default).
 
 The largest discrepancy per engine is recorded for the end-of-run summary (``record_figure``).
 """

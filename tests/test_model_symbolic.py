@@ -1,6 +1,6 @@
 """The closed-form dynamics, re-derived with sympy from the links' kinematics.
 
-Lagrangian L = T − V of the four bodies (PAPER_NOTES §2, the tip datum):
+Lagrangian L = T − V of the four bodies (docs: *Corrections*, §1, the tip datum):
 
 - column: a solid cylinder turning about z, T = ½ I1 θ̇1²;
 - carriage: turns with θ1 (I2) and slides along z, T = ½ I2 θ̇1² + ½ m2 q̇2², V = m2 g q2;

@@ -1,4 +1,5 @@
-"""The printed model (PaperArm) and its audit: each defect of PAPER_NOTES §1 pinned by a number.
+"""The printed model (PaperArm) and its audit: each defect of the docs' *Audit*, §1,
+pinned by a number.
 
 Reference values are recomputed here from the printed lists (eq. 2 of the paper), by hand for one
 state and with numpy/scipy elsewhere, independently of :mod:`cyltrack.model.paper`.

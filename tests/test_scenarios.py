@@ -45,7 +45,7 @@ def test_get_with_and_without_version() -> None:
 
 
 def test_paper_scenarios_are_the_printed_ones() -> None:
-    """Independent of the files: the values written here from the paper and PAPER_NOTES §4."""
+    """Independent of the files: the values written here from the paper and *Choices*, §1."""
     nominal = CylindricalArm()
     c = scenarios.get("paper/constant@1")
     assert c.reference == reference.Constant((math.pi / 3, math.pi / 2, math.pi))

@@ -11,18 +11,18 @@ friction, disturbance). The reaching condition s_j ṡ_j ≤ −η|s_j| holds ou
 layer when the robust gain exceeds |Δ_j| (J.-J. E. Slotine & W. Li, *Applied Nonlinear
 Control*, 1991, §7.1-7.2, eq. 7.6). Per law, the condition checked over the window:
 
-============  =========================================  ==========================================
-law           condition per joint j                      ``available`` / ``required``
-============  =========================================  ==========================================
-smc           K_j > max |Δ_j|                            K_j / max |Δ_j|
-asmc-nn       K_j > max |Δ_j − τ_NN,j|                   K_j / max of the network's residual
-asmc-gain     K̂_j(t) > |Δ_j(t)| at every sample          min K̂_j / max |Δ_j| (holds is pointwise)
-fsmc          K_j ū > max |Δ_j|                          K_j ū / max |Δ_j|, ū = the fuzzy output's
-                                                         largest magnitude
-stsmc         Levant's conditions on ρ = Δ/M̂_jj (below)  α / C and λ / √(4C(α + C)/(α − C))
-smc-paper,    the printed switching term has the sign    −K_j / max |Δ_j|: it cannot hold
-asmc-nn-paper that makes s grow
-============  =========================================  ==========================================
+=============  =========================================  ==========================================
+law            condition per joint j                      ``available`` / ``required``
+=============  =========================================  ==========================================
+smc            K_j > max |Δ_j|                            K_j / max |Δ_j|
+asmc-nn        K_j > max |Δ_j − τ_NN,j|                   K_j / max of the network's residual
+asmc-gain      K̂_j(t) > |Δ_j(t)| at every sample          min K̂_j / max |Δ_j| (holds is pointwise)
+fsmc           K_j ū > max |Δ_j|                          K_j ū / max |Δ_j|, ū = the fuzzy output's
+                                                          largest magnitude
+stsmc          Levant's conditions on ρ = Δ/M̂_jj (below)  α / C and λ / √(4C(α + C)/(α − C))
+smc-paper,     the printed switching term has the sign    −K_j / max |Δ_j|: it cannot hold
+asmc-nn-paper  that makes s grow
+=============  =========================================  ==========================================
 
 Super-twisting: per joint, with M̂ ṡ = −k1 |s|^½ sgn(s) − v + Δ and v̇ = k2 sgn(s) (the K_D s
 term only helps, and is left out of the condition), divided by M̂_jj: λ = k1/M̂, α = k2/M̂ and the

@@ -5,7 +5,7 @@ times to desired joint positions, velocities and accelerations of the three join
 
     q = [θ1 (rad), q2 (m), q3 (m)],   q̇ in [rad/s, m/s, m/s],   q̈ in [rad/s², m/s², m/s²].
 
-Every reference offers
+Every reference offers::
 
     ref.sample(t)   -> (q_d, qd_d, qdd_d), each float64, C-contiguous, shape (len(t), 3)
     ref.at(t)       -> the same for one time, three (3,) arrays
@@ -612,7 +612,7 @@ class Piecewise(Reference):
     duration on, the last segment continues in its own local time (e.g. a ``Quintic`` holds).
 
     Continuity across a junction is the caller's business: chain segments from each other's end
-    states (e.g. ``Quintic``s whose q0 is the previous q1 and whose moves finish within d_k).
+    states (e.g. ``Quintic`` moves whose q0 is the previous q1 and whose moves finish within d_k).
     """
 
     segments: tuple[tuple[Reference, float], ...]

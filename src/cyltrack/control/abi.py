@@ -1,4 +1,4 @@
-"""The one calling convention every control law is compiled to (DESIGN, "The kernel ABI").
+"""The one calling convention every control law is compiled to (docs: *Concepts*, "The ABI").
 
     law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag) -> None
 

@@ -201,20 +201,20 @@ def _check_table(value: ArrayLike | None, n: int) -> NDArray[np.int64]:
 class FuzzyRuleBase:
     """The sets, rule table and operators of the fuzzy switching term (module docstring).
 
-    ============  =======================  ===================================================
-    field         default                  meaning
-    ============  =======================  ===================================================
-    n_sets        7                        sets per variable (NB … PB for 7)
-    table         diagonal, k' = sat(i'+j')  (n, n) int: output set of the rule (s_n set i,
-                                           ṡ_n set j); stored as a read-only array
-    input_peaks   (k − 3)/3                peaks of the input sets on [−1, 1], shared by s_n
-                                           and ṡ_n; strictly increasing, ends exactly at ±1
-    output_peaks  (k − 3)/3                peaks of the output sets on [−1, 1], same rules
-    conjunction   "product"                rule AND: "product" or "min"
-    accumulation  "sum"                    rules sharing an output set: "sum" (bounded) or
-                                           "max"; ("min", "max") is scikit-fuzzy's default
-                                           and is not monotone (module docstring)
-    ============  =======================  ===================================================
+    ============  ==========================  ===================================================
+    field         default                     meaning
+    ============  ==========================  ===================================================
+    n_sets        7                           sets per variable (NB … PB for 7)
+    table         diagonal, k' = sat(i'+j')   (n, n) int: output set of the rule (s_n set i,
+                                              ṡ_n set j); stored as a read-only array
+    input_peaks   (k − 3)/3                   peaks of the input sets on [−1, 1], shared by s_n
+                                              and ṡ_n; strictly increasing, ends exactly at ±1
+    output_peaks  (k − 3)/3                   peaks of the output sets on [−1, 1], same rules
+    conjunction   "product"                   rule AND: "product" or "min"
+    accumulation  "sum"                       rules sharing an output set: "sum" (bounded) or
+                                              "max"; ("min", "max") is scikit-fuzzy's default
+                                              and is not monotone (module docstring)
+    ============  ==========================  ===================================================
 
     Each set k is the triangle with feet at the neighbouring peaks p_{k−1}, p_{k+1} and apex 1 at
     p_k (the end sets are half-triangles), so the peaks are all the breakpoints there are. All

@@ -4,14 +4,14 @@
     τ = M̂ q̈_d + Ĉ(q, q̇) q̇_d + Ĝ  −  k · sw(s)          (eqs. 4-7)
 
 With this sign the error dynamics are M ë + C ė = +k sw(s) (+ Δ): positive feedback on s, so the
-law diverges (PAPER_NOTES §3: linearised inside the boundary layer the roots are +220 and
+law diverges (docs: *Audit*, §2: linearised inside the boundary layer the roots are +220 and
 −9.6 s⁻¹ for k = 50, ε = 0.01, λ = 10). The printed C(q) multiplies velocity products and is
 ill-typed against q̇_d; the consistent Christoffel Ĉ(q, q̇) is used in its place.
 
 =======  =====  ========  ===========================================
 gain     shape  unit      default
 =======  =====  ========  ===========================================
-lam      (3,)   1/s       (10, 10, 10) as PAPER_NOTES §3
+lam      (3,)   1/s       (10, 10, 10) as the docs' *Audit*, §2
 k        (3,)   N·m, N    (50, 50, 50)
 eps      (3,)   rad/s…    (0.01, 0.01, 0.01)
 switch   —      —         "ratio" (eq. 7)

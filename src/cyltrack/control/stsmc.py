@@ -37,27 +37,27 @@ workspace. L is the largest |Δ̇| of physical/mismatch after its start, (4195, 
 0.1 ms, rounded up to (4200, 11400, 12200) N·m/s, N/s: the smoothed Coulomb friction crossing
 zero velocity. Rerun: ``python benchmarks/tune_discrete.py levant``.
 
-=============  =====  ================  ======================================================
-gain           shape  unit              default (how chosen)
-=============  =====  ================  ======================================================
-lam            (3,)   1/s               (10, 10, 10): as SMC
-kd             (3,)   N·m·s/rad, N·s/m  (500, 1000, 700): as SMC, so the twisting terms are
-                                        the only difference
-k1             (3,)   torque/√(m/s)     (235, 966, 807): 1.5 (L max M̂_jj)^½ with max M̂_jj =
-                                        (5.868, 36.367, 23.735) (above); the former
-                                        (20, 150, 100) was 1.5 L^½ without M̂
-k2             (3,)   torque/s          (4620, 12540, 13420): 1.1 L
-discretisation —      —                 "implicit", by the rule of ``python
-                                        benchmarks/tune_discrete.py compare`` (the lower
-                                        median |Δτ| on physical/sinusoid): there (0.049, 0.94,
-                                        0.53) against (37, 13, 13) explicit, RMSE over t ≥ 1 s
-                                        (3.1e-6, 9.0e-7, 1.0e-6) against (1.1e-4, 8.6e-7,
-                                        1.0e-6). On physical/mismatch (RMSE over 10-20 s) the
-                                        explicit scheme tracks better on q2, q3, (2.2e-4,
-                                        1.1e-6, 1.4e-6) against (8.4e-4, 3.3e-4, 2.0e-4),
-                                        with τ varying (22e3, 12e3, 12e3) against (353,
-                                        1322, 947) per second
-=============  =====  ================  ======================================================
+==============  =====  ================  ======================================================
+gain            shape  unit              default (how chosen)
+==============  =====  ================  ======================================================
+lam             (3,)   1/s               (10, 10, 10): as SMC
+kd              (3,)   N·m·s/rad, N·s/m  (500, 1000, 700): as SMC, so the twisting terms are
+                                         the only difference
+k1              (3,)   torque/√(m/s)     (235, 966, 807): 1.5 (L max M̂_jj)^½ with max M̂_jj =
+                                         (5.868, 36.367, 23.735) (above); the former
+                                         (20, 150, 100) was 1.5 L^½ without M̂
+k2              (3,)   torque/s          (4620, 12540, 13420): 1.1 L
+discretisation  —      —                 "implicit", by the rule of ``python
+                                         benchmarks/tune_discrete.py compare`` (the lower
+                                         median |Δτ| on physical/sinusoid): there (0.049, 0.94,
+                                         0.53) against (37, 13, 13) explicit, RMSE over t ≥ 1 s
+                                         (3.1e-6, 9.0e-7, 1.0e-6) against (1.1e-4, 8.6e-7,
+                                         1.0e-6). On physical/mismatch (RMSE over 10-20 s) the
+                                         explicit scheme tracks better on q2, q3, (2.2e-4,
+                                         1.1e-6, 1.4e-6) against (8.4e-4, 3.3e-4, 2.0e-4),
+                                         with τ varying (22e3, 12e3, 12e3) against (353,
+                                         1322, 947) per second
+==============  =====  ================  ======================================================
 
 diag: s1-s3, v1-v3.
 """

@@ -28,7 +28,7 @@ from cyltrack.validation import FloatArray
 
 
 class CylindricalArm:
-    """An R-P-P arm with the Lagrangian dynamics of PAPER_NOTES §2 (see :mod:`.dynamics`).
+    """An R-P-P arm with the Lagrangian dynamics (docs, *Corrections* §1) (see :mod:`.dynamics`).
 
     ``CylindricalArm()`` is Table 1 with the stated assumptions; keyword arguments override fields
     of :class:`ArmParameters` (``CylindricalArm(payload=0.5)``), or pass ``params=``.

@@ -1,4 +1,4 @@
-"""Compiled dynamics of the consistent (Lagrangian) cylindrical arm, PAPER_NOTES §2.
+"""Compiled dynamics of the consistent (Lagrangian) cylindrical arm (docs: *Corrections*, §1).
 
 With h(q3) = m3 (q3 − c3) + m_p q3 (first moment of arm and tip payload about the vertical axis)
 and m_z = m2 + m3 + m_p:

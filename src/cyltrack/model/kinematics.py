@@ -1,7 +1,7 @@
 """Tool-tip kinematics of the cylindrical arm.
 
 The tip is at radius q3 from the vertical axis, at azimuth θ1 and height q2 (the tip datum of
-PAPER_NOTES §2): p = (q3 cos θ1, q3 sin θ1, q2) in metres, in the robot's base frame.
+the docs' *Corrections*, §1): p = (q3 cos θ1, q3 sin θ1, q2) in metres, in the robot's base frame.
 Functions accept one point (shape (3,)) or a path (shape (N, 3)).
 """
 

@@ -10,7 +10,7 @@
     C12 = −(m1 + m2) sin θ1 cos θ1 q3             C32 = −(m1 + m2) sin θ1 cos θ1
     other C = 0                                   D = (0, g (m2 + m3), 0)
 
-Reading of the typos (PAPER_NOTES §1): "sin th" in B13 is sin θ1; "B21" in the list of zero C
+Reading of the typos (docs: *Audit*, §1): "sin th" in B13 is sin θ1; "B21" in the list of zero C
 entries is C21. This model is kept only so its defects can be shown: A is not symmetric, is
 indefinite on about half the workspace and singular six times per period of the paper's own
 sinusoid. :class:`cyltrack.model.CylindricalArm` is the consistent model every run uses.
@@ -40,7 +40,7 @@ class SingularInertiaError(ArithmeticError):
             f"printed inertia matrix A(q) is singular or not positive definite at "
             f"q = {np.array2string(q, precision=6)}: smallest eigenvalue of sym(A) = "
             f"{min_eigenvalue:.6g}, det A = {det:.6g}; the printed model has no forward dynamics "
-            f"here (PAPER_NOTES §1)")
+            f"here (docs: *Audit*, §1)")
         self.q = q
         self.min_eigenvalue = min_eigenvalue
         self.det = det

@@ -7,11 +7,11 @@ m1         column (joint 1 link) mass            kg          Table 1
 m2         carriage (joint 2 link) mass          kg          Table 1
 m3         arm (joint 3 link) mass               kg          Table 1
 l1         column radius (Table 1's l1)          m           Table 1; read as the radius of a
-                                                             solid cylinder (PAPER_NOTES §2)
+                                                             solid cylinder (docs, *Corrections* §1)
 l2         column height                         m           Table 1
 l3         arm length                            m           Table 1
 I3         arm's inertia about the vertical      kg m²       Table 1 ("I3 = 1"), about its own
-           axis through its centre of mass                   centre of mass (PAPER_NOTES §2)
+           axis through its centre of mass                   centre of mass (docs, *Corrections* §1)
 c3         tip-to-centre-of-mass distance        m           assumption: l3/2, a uniform arm
 g          gravitational acceleration            m/s²        paper, Section II (9.8)
 payload    point mass carried at the tool tip    kg          ours; 0 by default
@@ -19,7 +19,7 @@ viscous    viscous friction per joint            N·m·s/rad,  ours (paper's F(q
                                                  N·s/m
 coulomb    Coulomb friction level per joint      N·m, N      ours; smoothed by tanh(q̇/v_coulomb)
 v_coulomb  Coulomb smoothing velocity            rad/s, m/s  ours
-q_min/max  joint limits                          rad, m      stated defaults (PAPER_NOTES §4)
+q_min/max  joint limits                          rad, m      stated defaults (docs, *Choices* §1)
 tau_max    actuator limits per joint             N·m, N      stated defaults, ~1.5-2x the peak
                                                              loads of the physical sinusoid
                                                              (66 N·m, 572 N, 141 N)

@@ -1,17 +1,17 @@
 """3D-printing toolpaths: G-code → placed, timed Cartesian path → joint reference; contour error.
 
-=====================  ==========================================================================
-module                 job
-=====================  ==========================================================================
-``printing.gcode``     read G-code into a :class:`Toolpath` (bed frame, metres) and a report
-``printing.placement`` place the bed frame in the robot frame; check reachability by line
-``printing.timing``    time the path (feedrates, acceleration, junction speeds) →
-                       :class:`TimedPath`; :func:`joint_reference` → (t, q_d) by inverse
-                       kinematics
-``printing.contour``   distance from actual tip positions to the commanded polyline
-``printing.job``       a file + selection → placed, timed :class:`PrintJob` with its exact
-                       joint reference and start state; contour statistics per layer
-=====================  ==========================================================================
+======================  ==========================================================================
+module                  job
+======================  ==========================================================================
+``printing.gcode``      read G-code into a :class:`Toolpath` (bed frame, metres) and a report
+``printing.placement``  place the bed frame in the robot frame; check reachability by line
+``printing.timing``     time the path (feedrates, acceleration, junction speeds) →
+                        :class:`TimedPath`; :func:`joint_reference` → (t, q_d) by inverse
+                        kinematics
+``printing.contour``    distance from actual tip positions to the commanded polyline
+``printing.job``        a file + selection → placed, timed :class:`PrintJob` with its exact
+                        joint reference and start state; contour statistics per layer
+======================  ==========================================================================
 """
 
 from cyltrack.printing.contour import ContourError, contour_error

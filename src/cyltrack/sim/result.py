@@ -11,7 +11,7 @@ tau       (N, 3)      torque applied over [t_k, t_k+1) (after delay and saturati
 tau_cmd   (N, 3)      torque the law commanded at t_k
 d         (N, 3)      disturbance added to the plant's input at t_k
 diag      dict        the law's reported internals, name → (N,) (e.g. s1, tau_nn1, W_norm)
-delta     (N, 3)|None the true lumped uncertainty Δ the nominal model misses, for the sliding-mode
+delta     (N, 3)      the true lumped uncertainty Δ the nominal model misses, for the sliding-mode
                       laws (cyltrack.sim.uncertainty); None for the others
 ========  ==========  ===============================================================
 
@@ -145,6 +145,12 @@ class Result:
 
         return plot_result(self, **kwargs)
 
+    def _repr_html_(self) -> str:
+        """Jupyter's display: the configuration and metrics (:mod:`cyltrack.report.notebook`)."""
+        from cyltrack.report.notebook import result_html
+
+        return result_html(self)
+
 
 def _jsonable(x: Any) -> Any:
     if isinstance(x, np.ndarray):
@@ -273,3 +279,10 @@ class BatchResult:
         from cyltrack.report.figures import plot_batch
 
         return plot_batch(self, metric, **kwargs)
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: the configuration, divergences and metric quantiles
+        (:mod:`cyltrack.report.notebook`)."""
+        from cyltrack.report.notebook import batch_html
+
+        return batch_html(self)

@@ -1,5 +1,5 @@
-"""``simulate``: one closed-loop rollout of a controller on the arm (DESIGN, "Numerical
-conventions"): the law runs every ``dt_control`` with its output held (zero-order hold), the plant
+"""``simulate``: one closed-loop rollout of a controller on the arm (docs: *Concepts*, "The
+closed loop"): the law runs every ``dt_control`` with its output held (zero-order hold), the plant
 is integrated by fixed-step RK4 with ``substeps`` steps per period."""
 
 from __future__ import annotations
