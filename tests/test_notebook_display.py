@@ -77,7 +77,7 @@ def test_a_diverged_result_says_when_and_where_and_values_are_escaped() -> None:
     raw = odd._repr_html_()
     assert "<b>law</b>" not in raw and "&lt;b&gt;law&lt;/b&gt;" in raw
     text = "".join(parse(raw).text)
-    assert res.divergence.message() in text
+    assert res.divergence.message in text
     assert res.divergence.joint == 1 and "joint 1" in text
 
 
@@ -99,3 +99,15 @@ def test_a_batch_shows_quantiles_over_the_rollouts_that_did_not_diverge() -> Non
         col = batch.metrics[:, k, j]
         assert med == float(f"{np.median(col):.4g}")
         assert p95 == float(f"{np.percentile(col, 95):.4g}")
+
+
+def test_a_batch_whose_rollouts_diverged_says_so_and_shows_no_quantiles() -> None:
+    ref = ct.reference.Constant(value=(1.0, 0.3, 0.4))
+    batch = ct.simulate_batch([ARM, ARM.with_payload(1.0)], ct.control.make("pid"), ref, 1.0,
+                              q0=(0.0, 0.3, 0.4), bounds={"q": 0.5})
+    assert batch.diverged.all()
+    page = parse(batch._repr_html_())
+    text = "".join(page.text)
+    first = batch.divergences[0][1]
+    assert "diverged: 2 of 2" in text and f"(first: rollout 0, {first.message})" in text
+    assert len(page.tables) == 1  # the configuration only: no rollout is left to summarise

@@ -90,7 +90,7 @@ def result_html(res: Result) -> str:
 
     parts = [_title(f"cyltrack Result, {len(res.t)} samples", res.config)]
     if res.divergence is not None:
-        parts.append(f"<p><b>diverged</b>: {html.escape(res.divergence.message())}</p>")
+        parts.append(f"<p><b>diverged</b>: {html.escape(res.divergence.message)}</p>")
     parts.append(_table(("setting", "value"), _config_rows(res.config)))
     if len(res.t) >= 2:
         m = res.metrics()
@@ -107,7 +107,7 @@ def batch_html(batch: BatchResult) -> str:
 
     n = len(batch)
     div = batch.divergences
-    first = "" if not div else f" (first: rollout {div[0][0]}, {div[0][1].message()})"
+    first = "" if not div else f" (first: rollout {div[0][0]}, {div[0][1].message})"
     parts = [_title(f"cyltrack BatchResult, {n} rollouts", batch.config),
              f"<p>diverged: {len(div)} of {n}{html.escape(first)}</p>",
              _table(("setting", "value"), _config_rows(batch.config))]
