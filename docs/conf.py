@@ -39,7 +39,7 @@ myst_heading_anchors = 3
 
 # the tutorials run on every build (``force``): a tutorial that no longer runs fails the build
 nb_execution_mode = os.environ.get("CYLTRACK_DOCS_EXECUTE", "force")
-nb_execution_timeout = 120  # s per cell; every cell takes seconds on a warm numba cache
+nb_execution_timeout = 600  # s per cell: seconds on a warm numba cache, minutes where one compiles
 nb_execution_raise_on_error = True
 nb_execution_show_tb = True
 nb_merge_streams = True
