@@ -7,7 +7,8 @@ end of the run in a "measured figures" section, so they show without ``-s``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import numpy as np
 import pytest
@@ -40,3 +41,13 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
     width = max(len(k) for k in MEASURED)
     for name, value in MEASURED.items():
         terminalreporter.write_line(f"{name:<{width}}  {value}")
+
+
+@pytest.fixture(scope="session")
+def dask_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
+    """A real external Dask cluster (``dask scheduler`` and two ``dask worker`` processes on
+    127.0.0.1, see ``dask_cluster.py``), shared by the tests that do not harm it."""
+    from dask_cluster import external_cluster
+
+    with external_cluster(tmp_path_factory.mktemp("dask")) as cluster:
+        yield cluster

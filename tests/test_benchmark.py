@@ -127,6 +127,21 @@ def test_benchmark_on_dask_equals_the_local_run(tmp_path: Path) -> None:
                                                           "gains.toml").read_text()
 
 
+def test_benchmark_on_an_external_cluster_equals_the_local_run(dask_cluster: Any,
+                                                               tmp_path: Path) -> None:
+    # a shipped scenario: the workers import it (SC lives in a test file)
+    kw = {**KW, "controllers": ["smc"], "budget": bm.Budget(trials=2, mc=2, seeds=1,
+                                                           holdout=2), "robustness": False,
+          "plots": False, "duration": 0.3}
+    kw.pop("workers")
+    local = bm.benchmark("physical/disturbance", out=tmp_path / "a", workers=1, **kw)
+    dask = bm.benchmark("physical/disturbance", out=tmp_path / "b",
+                        scheduler=dask_cluster.address, **kw)
+    pd.testing.assert_frame_equal(local.league, dask.league, check_exact=True)
+    assert (tmp_path / "a" / "gains.toml").read_text() == (tmp_path / "b" /
+                                                          "gains.toml").read_text()
+
+
 def test_bad_benchmark_arguments_raise(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="holdout: must be an integer >= 2"):
         bm.Budget(holdout=1)

@@ -7,6 +7,7 @@ at 0.5 s, no limits) so they do not depend on the scenario files; the CLI tests 
 from __future__ import annotations
 
 import math
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -151,6 +152,137 @@ def test_identical_metrics_across_executors() -> None:
     assert one[one.joint == 3].rmse.nunique() == 2 * 24
 
 
+# -- an external cluster: `dask scheduler` and `dask worker` processes -----------------------
+#: a shipped scenario (workers import it; the small one above lives in this test file)
+EXT = {"controllers": ["smc", "asmc-nn"], "vary": "mass=0.3,inertia=0.3,dist=0.5:1.5",
+       "seed": 4, "duration": 0.5}
+
+
+def test_an_external_cluster_gives_the_local_results(dask_cluster: Any,
+                                                     tmp_path: Path) -> None:
+    local = run("physical/disturbance", 12, chunk=12, **EXT)
+    seen: list[tuple[int, int]] = []
+    dask = run("physical/disturbance", 12, chunk=4, scheduler=dask_cluster.address,
+               out=tmp_path / "o", progress=lambda d, t: seen.append((d, t)), **EXT)
+    pd.testing.assert_frame_equal(local, dask, check_exact=True)
+    # the progress over chunks: 0, then one call per chunk of 4 rollouts (2 laws × 3 chunks)
+    assert seen == [(4 * k, 24) for k in range(7)]
+    assert len(list((tmp_path / "o" / "chunks").glob("*/*.json"))) == 6
+
+
+def test_the_cli_reaches_the_cluster_through_the_environment(dask_cluster: Any,
+                                                              tmp_path: Path) -> None:
+    from cyltrack.cli import app
+
+    res = CliRunner().invoke(app, ["sweep", "physical/disturbance", "--n", "6", "--controllers",
+                                   "smc", "--duration", "0.5", "--chunk", "3", "--out",
+                                   str(tmp_path), "--no-plots"],
+                             env={"DASK_SCHEDULER_ADDRESS": dask_cluster.address})
+    assert res.exit_code == 0, res.output
+    assert "6/6" in res.output  # the bar, over the chunks' rollouts
+    local = run("physical/disturbance", 6, controllers=["smc"], duration=0.5)
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "rollouts.parquet"), local,
+                                  check_exact=True)
+
+
+def test_a_law_the_workers_cannot_import_is_named_before_work(
+        dask_cluster: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "only_here.py").write_text("from cyltrack.control import REGISTRY\n"
+                                           "PD = REGISTRY['pd-gravity']\n")
+    monkeypatch.syspath_prepend(str(tmp_path))  # this process sees it, the workers do not
+    with pytest.raises(ValueError, match="controllers: 'only_here:PD' does not resolve on "
+                                         "worker tcp://127.0.0.1:[0-9]+ .*cannot import"):
+        run("physical/disturbance", 4, controllers=["only_here:PD"], duration=0.5,
+            scheduler=dask_cluster.address, out=tmp_path / "o")
+    assert not list((tmp_path / "o").glob("chunks/*/*"))
+
+
+def test_a_worker_with_another_cyltrack_is_refused(tmp_path: Path) -> None:
+    from distributed import Client
+
+    from cyltrack.sweep import executors as ex
+    from dask_cluster import SRC, external_cluster
+
+    # the same version, one comment more: another source key (another build of the package)
+    other = tmp_path / "src"
+    shutil.copytree(Path(SRC) / "cyltrack", other / "cyltrack",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    with open(other / "cyltrack" / "metrics.py", "a") as f:
+        f.write("# edited on the worker\n")
+    with external_cluster(tmp_path / "logs", workers=1,
+                          worker_pythonpath=str(other)) as cl:
+        with pytest.raises(ValueError, match=r"scheduler: worker tcp://\S+ has cyltrack "
+                                             r"\S+ \(source key [0-9a-f]{16}\), this process "
+                                             r".*install the same cyltrack on every worker"):
+            run("physical/disturbance", 2, controllers=["smc"], scheduler=cl.address)
+        # a worker that joins after the check is refused by the task itself
+        with Client(cl.address, timeout="30s", set_as_default=False) as client:
+            fut = client.submit(ex.on_worker, len, [1], ex.identity(), pure=False)
+            with pytest.raises(ex.WorkerMismatchError, match="the run was planned with cyltrack"):
+                fut.result(timeout=60)
+
+
+def _sweep_killing(cluster: Any, victim: Any, **kw: Any) -> tuple[pd.DataFrame, list[Any]]:
+    """A sweep through ``cluster`` that kills ``victim`` (a process) when the first chunk is
+    in; returns the frame and what the scheduler had running on the victim's worker then."""
+    from distributed import Client
+
+    running: list[Any] = []
+    with Client(cluster.address, timeout="30s", set_as_default=False) as watch:
+        names = {p: n for n, p in cluster.workers.items()}
+
+        def progress(done: int, total: int) -> None:
+            if done and not running:
+                if victim in names:
+                    addr = cluster.worker_address(names[victim], watch)
+                    running.append(watch.processing([addr])[addr])
+                else:
+                    running.append(list(watch.processing().values()))
+                cluster.kill(victim)
+
+        return run("physical/sinusoid", scheduler=cluster.address, progress=progress,
+                   **kw), running
+
+
+#: four chunks of ~0.2 s of one core each, so the kill finds work on the worker
+FAULT = {"n": 400, "controllers": ["asmc-nn"], "vary": "mass=0.2", "seed": 9, "duration": 1.0,
+         "chunk": 100}
+
+
+def test_a_worker_killed_mid_sweep_loses_no_rollout(tmp_path: Path) -> None:
+    from dask_cluster import external_cluster
+
+    local = run("physical/sinusoid", **FAULT)
+    with external_cluster(tmp_path / "logs", workers=2) as cl:
+        got, running = _sweep_killing(cl, cl.workers["w0"], out=tmp_path / "o", **FAULT)
+        assert cl.workers["w0"].poll() is not None
+    assert running and running[0], "the killed worker was running no chunk"
+    pd.testing.assert_frame_equal(got, local, check_exact=True)
+    assert len(list((tmp_path / "o" / "chunks" / "asmc-nn").glob("*.json"))) == 4
+
+
+def test_a_lost_scheduler_keeps_the_finished_chunks_and_says_how_to_resume(
+        tmp_path: Path) -> None:
+    from cyltrack.sweep.executors import ClusterLostError
+    from dask_cluster import external_cluster
+
+    out = tmp_path / "o"
+    lost = ("connection to the Dask scheduler .* was lost.*chunks are finished and kept in .*"
+            "run the same sweep with the same out again to resume")
+    with external_cluster(tmp_path / "logs", workers=1) as cl, \
+            pytest.raises(ClusterLostError, match=lost):
+        _sweep_killing(cl, cl.scheduler, out=out, **FAULT)
+    kept = {p: p.stat().st_mtime_ns for p in (out / "chunks" / "asmc-nn").glob("*.parquet")
+            if p.with_suffix(".json").exists()}
+    assert 1 <= len(kept) < 4
+    notes: list[str] = []
+    resumed = run("physical/sinusoid", out=out, notify=notes.append, **FAULT)
+    assert notes == []  # the kept chunks are whole and reused, not written again
+    assert all(p.stat().st_mtime_ns == t for p, t in kept.items())
+    pd.testing.assert_frame_equal(resumed, run("physical/sinusoid", **FAULT),
+                                  check_exact=True)
+
+
 def test_divergence_on_light_plants_is_counted_and_flagged() -> None:
     # joint 3 under s-feedback kd·s with a zero-order hold: Δv = −(kd·dt/m3) v per period, so the
     # sampled loop is unstable when kd·dt/m3 > 2, i.e. m3 < kd·dt/2 = 15 kg for kd = 30 000 N·s/m
@@ -205,6 +337,51 @@ def test_interrupted_sweep_resumes_from_its_chunks(tmp_path: Path,
         run(SC, 20, **{**kw, "seed": 3})
     with pytest.raises(ValueError, match="resume: no sweep to resume"):
         run(SC, 20, **{**kw, "out": tmp_path / "empty"}, resume=True)
+
+
+def test_damaged_or_foreign_chunks_are_recomputed_with_a_message(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import hashlib
+    import json
+
+    kw = {"controllers": ["smc"], "vary": VARY, "seed": 3, "chunk": 5, "out": tmp_path}
+    fresh = run(SC, 30, **kw)
+    d = tmp_path / "chunks" / "smc"
+    chunk = {a: d / f"{a:07d}-{a + 5:07d}.parquet" for a in range(0, 30, 5)}
+    data = chunk[0].read_bytes()
+    chunk[0].write_bytes(data[: len(data) // 2])  # truncated: the checksum tells
+    meta5 = json.loads(chunk[5].with_suffix(".json").read_text())
+    chunk[5].with_suffix(".json").write_text(json.dumps({**meta5, "sweep": "0" * 64}))
+    chunk[10].with_suffix(".json").unlink()  # a write that stopped between file and manifest
+    garbage = b"PAR1 not really parquet PAR1"  # a bad file its manifest vouches for
+    chunk[15].write_bytes(garbage)
+    meta15 = json.loads(chunk[15].with_suffix(".json").read_text())
+    chunk[15].with_suffix(".json").write_text(json.dumps(
+        {**meta15, "sha256": hashlib.sha256(garbage).hexdigest()}))
+    chunk[20].with_suffix(".json").write_text("{not json")
+    calls: list[int] = []
+    real = mcm.run_chunk
+
+    def counting(task: mcm.ChunkTask) -> pd.DataFrame:
+        calls.append(task.start)
+        return real(task)
+
+    monkeypatch.setattr(mcm, "run_chunk", counting)
+    notes: list[str] = []
+    again = run(SC, 30, notify=notes.append, **kw)
+    assert sorted(calls) == [0, 5, 10, 15, 20]  # chunk 25 was whole
+    why = ["checksum does not match", "belongs to another sweep", "has no manifest",
+           "not a readable Parquet file", "manifest cannot be read"]
+    assert len(notes) == 5
+    for a, needle, note in zip(range(0, 25, 5), why, notes, strict=True):
+        assert note.startswith(f"chunk {chunk[a]}: ") and needle in note
+        assert note.endswith("; recomputing it")
+    pd.testing.assert_frame_equal(again, fresh, check_exact=True)
+    calls.clear()
+    with pytest.warns(RuntimeWarning, match="is for another chunk"):
+        chunk[25].with_suffix(".json").write_text(json.dumps({**meta5, "start": 25}))
+        run(SC, 30, **kw)  # the default notice is a warning
+    assert calls == [25]
 
 
 # -- scheduler addresses -----------------------------------------------------------------------

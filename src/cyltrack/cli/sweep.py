@@ -7,8 +7,9 @@ figures/distributions.png. ``tune`` runs constrained studies (:mod:`cyltrack.swe
 judges the result on held-out plants, says when the defaults beat it, and prints the kept gains
 as a TOML table for a scenario file. ``benchmark`` writes the files of
 :mod:`cyltrack.sweep.benchmark`. Exit codes: 0 ok (diverged rollouts are results), 2 bad input,
-130 interrupted (a sweep keeps its finished chunks, a benchmark its studies and evaluations;
-run the same command again to resume).
+130 interrupted, 75 the Dask cluster was lost mid-run (EX_TEMPFAIL of sysexits.h: retry later);
+in both cases a sweep keeps its finished chunks, a benchmark its studies and evaluations: run the
+same command again to resume.
 """
 
 from __future__ import annotations
@@ -19,11 +20,21 @@ from typing import Annotated, Any
 import typer
 
 from cyltrack.cli.app import app, console
+from cyltrack.sweep.executors import ClusterLostError
 
 
 def _bad(msg: str) -> typer.Exit:
     console.print(f"[red]error:[/red] {msg}")
     return typer.Exit(2)
+
+
+#: exit code when the cluster went away mid-run (sysexits.h EX_TEMPFAIL: try again later)
+EXIT_CLUSTER_LOST = 75
+
+
+def _lost(exc: Exception) -> typer.Exit:
+    console.print(f"[red]cluster lost:[/red] {exc}")
+    return typer.Exit(EXIT_CLUSTER_LOST)
 
 
 def _names(text: str | None) -> list[str] | None:
@@ -68,7 +79,7 @@ def sweep(
     out_dir = out if out is not None else Path("out") / "sweep" / scenario.replace("/", "_")
     with Progress("[progress.description]{task.description}", BarColumn(),
                   MofNCompleteColumn(), TimeRemainingColumn(), console=console) as bar:
-        task = bar.add_task("rollouts", total=None)
+        task = bar.add_task(f"rollouts (chunks of {chunk})", total=None)
 
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
@@ -77,9 +88,13 @@ def sweep(
             df = sw.run(scenario, n, controllers=_names(controllers), vary=vary, seed=seed,
                         workers=workers, scheduler=scheduler, out=out_dir, resume=resume,
                         chunk=chunk, duration=duration, connect_timeout=connect_timeout,
-                        progress=progress)
+                        progress=progress,
+                        notify=lambda msg: console.print(f"[yellow]note:[/yellow] {msg}"))
         except ValueError as exc:
             raise _bad(str(exc)) from None
+        except ClusterLostError as exc:
+            bar.stop()
+            raise _lost(exc) from None
         except KeyboardInterrupt:
             bar.stop()
             kept = len(list((out_dir / "chunks").glob("*/*.parquet")))
@@ -301,6 +316,9 @@ def benchmark(
                                plots=plots, progress=progress)
         except ValueError as exc:
             raise _bad(str(exc)) from None
+        except ClusterLostError as exc:
+            bar.stop()
+            raise _lost(exc) from None
         except KeyboardInterrupt:
             bar.stop()
             console.print(f"[yellow]interrupted:[/yellow] finished trials and evaluations are "

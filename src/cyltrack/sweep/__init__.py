@@ -1,4 +1,4 @@
-"""Monte Carlo sweeps and gain tuning (DESIGN, layer "sweep"): knows nothing of plotting.
+"""Monte Carlo sweeps and gain tuning (the layer "sweep"): knows nothing of plotting.
 
 ``run`` (:mod:`.montecarlo`) returns one row per rollout × joint; ``tune`` (:mod:`.tuning`)
 returns the Optuna study's trials; ``parse`` (:mod:`.spec`) reads a ``--vary`` spec.

@@ -68,6 +68,7 @@ import numpy as np
 
 from cyltrack.sweep import montecarlo as mc_mod
 from cyltrack.sweep import tuning
+from cyltrack.sweep.executors import ClusterLostError
 from cyltrack.sweep.spec import VarySpec
 
 if TYPE_CHECKING:
@@ -551,10 +552,14 @@ def benchmark(scenario: Any, *, controllers: Sequence[str] | None = None,
                 mc_mod.make_executor(None, None, None, 5.0))
     local = executor.name == "local"
     try:
+        executor.check_workers(names)
         studies = _run_studies(sc, names, budget, kwargs, out_dir, executor, local, progress)
         chosen = {n: tuning.choose(studies[n][0]) for n in names}
         evs = _run_evals(sc, names, budget, kwargs, seed, out_dir, executor, studies, chosen,
                          setups, nominal, grid, progress)
+    except ClusterLostError as exc:
+        raise ClusterLostError(f"{exc}; the finished trials and evaluations are kept in {out_dir}: "
+                          f"run the same benchmark with the same out again to resume") from None
     finally:
         executor.close()
 

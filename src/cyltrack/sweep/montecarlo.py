@@ -17,20 +17,27 @@ differs needs its own profile (drawn onsets are rounded to the control period), 
 varies each rollout's shifted disturbance is sampled into its own (n, 3) profile and the chunk is
 still one batch (``simulate_batch(disturbances=...)``), 256 profiles in memory at a time.
 
-Files (``out`` given): ``sweep.json`` (the parameters), ``chunks/<controller>/<a>-<b>.parquet``
-(written atomically as each chunk finishes: an interrupted sweep keeps them, and running again
-with the same parameters and ``out`` runs only the missing chunks), then ``rollouts.parquet``,
-``rollouts.csv`` and ``summary.csv``.
+Files (``out`` given): ``sweep.json`` (the parameters and the cyltrack version),
+``chunks/<controller>/<a>-<b>.parquet`` (rollouts a … b − 1, written atomically as each chunk
+finishes: an interrupted sweep keeps them, and running again with the same parameters and
+``out`` runs only the missing chunks) each with its manifest ``<a>-<b>.json`` (written after
+it: the sweep's identity, the SHA-256 of sweep.json's parameters; controller, start, stop; the
+row count; the SHA-256 of the Parquet file), then ``rollouts.parquet``, ``rollouts.csv`` and
+``summary.csv``. On resume a chunk is reused only if its manifest reads, matches this sweep and
+chunk, and its file has that checksum and those rollouts; any other chunk (corrupt, truncated,
+from another sweep, or without a manifest) is recomputed, with a message naming it and why.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import json
 import math
 import os
 import threading
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -311,7 +318,9 @@ def plan(scenario: Any, n: int, *, controllers: Sequence[str] | None = None,
     tasks = [ChunkTask(sc, name, dict(gains.get(name, {})), spec, int(seed), a, min(n, a + chunk),
                        dur, w0, opts, control.qualified(name))
              for name in names for a in range(0, n, chunk)]
-    manifest = {"scenario": sc.id,
+    import cyltrack
+
+    manifest = {"scenario": sc.id, "version": cyltrack.__version__,
                 "scenario_sha256": hashlib.sha256(repr(sc).encode()).hexdigest(),
                 "n": n, "controllers": names,
                 "gains": {k: {g: list(x) if isinstance(x, tuple) else x for g, x in v.items()}
@@ -324,6 +333,17 @@ def plan(scenario: Any, n: int, *, controllers: Sequence[str] | None = None,
 def chunk_path(out: Path, task: ChunkTask) -> Path:
     slug = task.controller.replace("/", "_")
     return out / "chunks" / slug / f"{task.start:07d}-{task.stop:07d}.parquet"
+
+
+def sweep_identity(manifest: Mapping[str, Any]) -> str:
+    """SHA-256 of a sweep's parameters (sweep.json's content, keys sorted): what a chunk's
+    manifest names as the sweep it belongs to."""
+    return hashlib.sha256(json.dumps(manifest, sort_keys=True).encode()).hexdigest()
+
+
+def _chunk_meta(task: ChunkTask, sweep: str) -> dict[str, Any]:
+    return {"sweep": sweep, "controller": task.controller, "start": task.start,
+            "stop": task.stop, "rows": 3 * (task.stop - task.start)}
 
 
 def _prepare_out(out: Path, manifest: dict[str, Any], resume: bool) -> None:
@@ -343,11 +363,62 @@ def _prepare_out(out: Path, manifest: dict[str, Any], resume: bool) -> None:
         path.write_text(json.dumps(manifest, indent=2))
 
 
-def _write_atomic_parquet(df: pd.DataFrame, path: Path) -> None:
+def _write_atomic(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".tmp{os.getpid()}")
-    df.to_parquet(tmp, index=False)
+    tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
+    tmp.write_bytes(data)
     os.replace(tmp, path)
+
+
+def write_chunk(out: Path, task: ChunkTask, df: pd.DataFrame, sweep: str) -> None:
+    """The chunk's Parquet file, then its manifest (each atomically): a chunk whose manifest
+    is missing was not finished."""
+    buf = io.BytesIO()
+    df.to_parquet(buf, index=False)
+    data = buf.getvalue()
+    path = chunk_path(out, task)
+    _write_atomic(path, data)
+    meta = {**_chunk_meta(task, sweep), "sha256": hashlib.sha256(data).hexdigest()}
+    _write_atomic(path.with_suffix(".json"), json.dumps(meta, indent=1).encode())
+
+
+def read_chunk(out: Path, task: ChunkTask, sweep: str) -> tuple[pd.DataFrame | None, str]:
+    """A finished chunk's frame, or None and why it cannot be reused ("" when it is simply not
+    there)."""
+    import pandas as pd
+
+    path = chunk_path(out, task)
+    if not path.exists():
+        return None, ""
+    try:
+        meta = json.loads(path.with_suffix(".json").read_text())
+    except FileNotFoundError:
+        return None, "it has no manifest (an unfinished write, or a sweep from before manifests)"
+    except (OSError, ValueError) as exc:
+        return None, f"its manifest cannot be read ({type(exc).__name__}: {exc})"
+    if not isinstance(meta, dict):
+        return None, "its manifest is not a JSON object"
+    for k, v in _chunk_meta(task, sweep).items():
+        if meta.get(k) != v:
+            what = "belongs to another sweep" if k == "sweep" else "is for another chunk"
+            return None, f"its manifest {what} ({k}: {meta.get(k)!r}, expected {v!r})"
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        return None, f"it cannot be read ({exc})"
+    if hashlib.sha256(data).hexdigest() != meta.get("sha256"):
+        return None, "its checksum does not match its manifest (the file changed or is corrupt)"
+    try:
+        df = pd.read_parquet(io.BytesIO(data))
+    except Exception as exc:  # pyarrow raises several types for a damaged file
+        return None, f"it is not a readable Parquet file ({type(exc).__name__}: {exc})"
+    rollouts = df["rollout"].to_numpy() if "rollout" in df else np.array([])
+    if (len(df) != meta["rows"] or rollouts.min(initial=task.stop) < task.start
+            or rollouts.max(initial=task.start) >= task.stop
+            or set(df.get("controller", [])) != {task.controller}):
+        return None, (f"its rows are not rollouts {task.start}-{task.stop - 1} of "
+                      f"{task.controller!r}")
+    return df, ""
 
 
 def make_executor(workers: int | None, scheduler: str | None, client: Any,
@@ -368,6 +439,7 @@ def run(scenario: Any, n: int, *, controllers: Sequence[str] | None = None,
         out: str | Path | None = None, resume: bool = False, chunk: int = DEFAULT_CHUNK,
         duration: float | None = None, connect_timeout: float = 5.0,
         progress: Callable[[int, int], None] | None = None,
+        notify: Callable[[str], None] | None = None,
         **options: Any) -> pd.DataFrame:
     """Run a Monte Carlo sweep and return its per-rollout frame.
 
@@ -380,7 +452,10 @@ def run(scenario: Any, n: int, *, controllers: Sequence[str] | None = None,
     arguments go to :func:`cyltrack.simulate_batch` for every rollout. ``progress(done, total)``
     is called with rollout counts as chunks finish. With ``out`` the files of the module
     docstring are written and a previous run with the same parameters is resumed (``resume=True``
-    demands one). Frame: controller, rollout, joint, the batch metrics, diverged,
+    demands one); ``notify(message)`` hears of each finished chunk that cannot be reused and is
+    run again (default: a ``RuntimeWarning``). A Dask cluster lost mid-run raises
+    :class:`~cyltrack.sweep.executors.ClusterLostError` saying what is kept and how to
+    resume. Frame: controller, rollout, joint, the batch metrics, diverged,
     divergence_time/joint/reason, and the draws (``DRAW_COLUMNS``); diverged rollouts have NaN
     metrics and are never an error.
     """
@@ -400,12 +475,18 @@ def run(scenario: Any, n: int, *, controllers: Sequence[str] | None = None,
 
     results: dict[tuple[str, int], pd.DataFrame] = {}
     out_dir = Path(out) if out is not None else None
+    sweep = sweep_identity(p.manifest)
+    if notify is None:
+        def notify(msg: str) -> None:
+            warnings.warn(msg, RuntimeWarning, stacklevel=3)
     if out_dir is not None:
         _prepare_out(out_dir, p.manifest, resume)
         for t in p.tasks:
-            path = chunk_path(out_dir, t)
-            if path.exists():
-                results[(t.controller, t.start)] = pd.read_parquet(path)
+            df, why = read_chunk(out_dir, t, sweep)
+            if df is not None:
+                results[(t.controller, t.start)] = df
+            elif why:
+                notify(f"chunk {chunk_path(out_dir, t)}: {why}; recomputing it")
     elif resume:
         raise ValueError("resume: needs out (the directory of the sweep to resume)")
     todo = [t for t in p.tasks if (t.controller, t.start) not in results]
@@ -416,13 +497,20 @@ def run(scenario: Any, n: int, *, controllers: Sequence[str] | None = None,
     if todo:
         executor = make_executor(workers, scheduler, client, float(connect_timeout))
         try:
+            executor.check_workers(sorted({t.law or t.controller for t in todo}))
             for t, df in executor.map(run_chunk, todo):
                 if out_dir is not None:
-                    _write_atomic_parquet(df, chunk_path(out_dir, t))
+                    write_chunk(out_dir, t, df, sweep)
                 results[(t.controller, t.start)] = df
                 done += t.stop - t.start
                 if progress is not None:
                     progress(done, total)
+        except ex.ClusterLostError as exc:
+            kept = (f"{len(results)} of {len(p.tasks)} chunks are finished and kept in "
+                    f"{out_dir}: run the same sweep with the same out again to resume (on a "
+                    f"cluster that answers, or without a scheduler to finish here)"
+                    if out_dir is not None else "nothing is kept (no out given)")
+            raise ex.ClusterLostError(f"{exc}; {kept}") from None
         finally:
             executor.close()
     frame = pd.concat([results[(t.controller, t.start)] for t in p.tasks], ignore_index=True)
@@ -434,4 +522,5 @@ def run(scenario: Any, n: int, *, controllers: Sequence[str] | None = None,
 
 
 __all__ = ["BATCH_METRICS", "DEFAULT_CONTROLLERS", "DEFAULT_VARY", "DRAW_COLUMNS", "ChunkTask",
-           "Draw", "Plan", "draw", "plan", "rollout_seeds", "run", "run_chunk", "summarize"]
+           "Draw", "Plan", "draw", "plan", "read_chunk", "rollout_seeds", "run", "run_chunk",
+           "summarize", "sweep_identity", "write_chunk"]
