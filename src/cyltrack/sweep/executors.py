@@ -35,6 +35,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import ipaddress
+import logging
 import multiprocessing
 import os
 import re
@@ -238,6 +239,7 @@ class DaskExecutor:
                                  f"{timeout} s ({type(exc).__name__}: {exc})") from None
         self.client = client
         self.address = client.scheduler.address if address is None else address
+        self._lost = False
 
     def check_workers(self, laws: Sequence[str]) -> None:
         """Every connected worker has this cyltrack and resolves every law in ``laws``;
@@ -276,10 +278,10 @@ class DaskExecutor:
                                          loop=self.client.loop):
                 try:
                     res = fut.result()
-                except CancelledError as exc:
+                except CancelledError:
+                    self._lost = True
                     raise ClusterLostError(f"the connection to the Dask scheduler "
-                                           f"{self.address} was lost ({_one_line(exc)})"
-                                           ) from None
+                                           f"{self.address} was lost") from None
                 except KilledWorker as exc:
                     raise ClusterLostError(f"a task killed every worker it ran on "
                                            f"({_one_line(exc)})") from None
@@ -293,9 +295,19 @@ class DaskExecutor:
                     f.cancel()
 
     def close(self) -> None:
-        if self._own:
+        if not self._own:
+            return
+        log = logging.getLogger("distributed.client")
+        level = log.level
+        if self._lost:
+            # closing stops the client's attempts to reconnect, which it logs as tracebacks;
+            # the caller has already said what happened
+            log.setLevel(logging.CRITICAL)
+        try:
             with contextlib.suppress(Exception):  # a lost scheduler: nothing left to close
                 self.client.close(timeout=2)
+        finally:
+            log.setLevel(level)
 
 
 Executor = LocalExecutor | ProcessExecutor | DaskExecutor
