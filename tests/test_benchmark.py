@@ -69,9 +69,12 @@ def test_league_is_paired_against_the_reference_on_the_same_held_out_plants(
     assert lg.loc[other, "verdict"] in VERDICTS
     # the ratio, recomputed from the per-rollout files: mean(other) / mean(reference)
     dt0 = 1e-3
-    a = res.evaluations[(ref, f"r{tuning.choose(res.studies[ref]).replicate}", dt0, 0)]
-    chosen = tuning.choose(res.studies[other])
-    b = res.evaluations[(other, f"r{chosen.replicate}", dt0, 0)]
+    def label(n: str) -> str:
+        k = str(lg.loc[n, "kept"])
+        return f"r{tuning.choose(res.studies[n]).replicate}" if k == "none" else k
+
+    a = res.evaluations[(ref, label(ref), dt0, 0)]
+    b = res.evaluations[(other, label(other), dt0, 0)]
     assert len(a) == len(b) == 3
     ok = ~a.diverged & ~b.diverged
     assert lg.loc[other, "ratio"] == pytest.approx(b.value[ok].mean() / a.value[ok].mean(),
@@ -109,6 +112,34 @@ def test_gains_toml_round_trips_through_control_make_and_a_scenario_file(
     sc = scenarios.load(path)
     for name, g in res.gains.items():
         assert sc.controller(name).gains == control.make(name, **g).gains
+
+
+def test_no_returned_gain_set_breaks_a_bound_on_the_held_out_plants(tmp_path: Path) -> None:
+    # a joint-3 peak bound between the defaults' peaks on different plants: some sets pass on
+    # the tuning plants and break it on a held-out plant
+    s = tuning.setup(SC, "smc", mc=8, vary="mass=0.3,payload=0:2", seed=3)
+    peaks = s.evaluate(s.base).peak[:, 2]
+    cons = tuning.Constraints(tau_max=(math.inf, math.inf, float(np.median(peaks))),
+                              tv_max=math.inf, peak_from=0.05)
+    res = bm.benchmark(SC, out=tmp_path, robustness=False, plots=False, constraints=cons,
+                       **{**KW, "vary": "mass=0.3,payload=0:2",
+                          "budget": bm.Budget(trials=4, mc=2, seeds=2, holdout=6)})
+    lg = res.league.set_index("controller")
+    assert res.limits.peak_from == 0.05 and res.gains
+    heldout = tuning.draws(SC, s.spec, tuning.holdout_seed(3), 6)
+    for n in ("smc", "pid"):
+        if n not in res.gains:
+            assert lg.loc[n, "kept"] == "none"
+            continue
+        # judged again here, directly on the held-out plants
+        judge = tuning.setup(SC, n, mc=2, vary="mass=0.3,payload=0:2", seed=3,
+                             constraints=cons)
+        ev = judge.evaluate(res.gains[n], heldout)
+        assert ev.feasible(res.limits), n
+        assert ev.peak[:, 2].max() <= res.limits.tau_max[2]
+    text = (tmp_path / "gains.toml").read_text()
+    assert "from t = 0.05 s on" in text
+    assert set(bm.load_gains(tmp_path / "gains.toml")) == set(res.gains)
 
 
 def test_benchmark_on_dask_equals_the_local_run(tmp_path: Path) -> None:

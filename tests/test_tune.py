@@ -88,6 +88,58 @@ def test_evaluation_matches_an_independent_computation_of_each_rollout() -> None
     np.testing.assert_array_equal(back.tip, ev.tip)
 
 
+def test_the_peak_bound_from_a_start_reads_the_command_from_that_time_on() -> None:
+    spec = parse(KW["vary"])
+    items = tuning.draws(SC, spec, 4, 2)
+    t0 = 0.1
+    ev = tuning.evaluate(SC, "smc", {}, items, spec=spec, duration=0.5, window=(0.2, 0.4),
+                         peak_from=t0)
+    for i, d in enumerate(items):
+        res = ct.simulate(d.plant, ct.control.make("smc"), SC.reference, 0.5, nominal=SC.model,
+                          disturbance=SC.disturbance, disturbance_scale=[d.dist_scale] * 3,
+                          seed=d.sim_seed)
+        after = res.t >= t0 - 1e-12
+        np.testing.assert_array_equal(ev.peak[i], np.abs(res.tau_cmd[after]).max(axis=0))
+        # the start's command is the larger: the arm starts at rest on the moving reference
+        assert np.abs(res.tau_cmd).max() > ev.peak[i].max()
+    # the bound of a scenario's [tuning] table, and the option over it
+    sc = ct.scenarios.get("physical/sinusoid@1")
+    assert tuning.Constraints().resolve(sc.plant, sc).peak_from == 0.1
+    assert tuning.Constraints(peak_from=0.0).resolve(sc.plant, sc).peak_from == 0.0
+    paper = ct.scenarios.get("paper/sinusoid@1")
+    lim = tuning.Constraints().resolve(paper.plant, paper)
+    assert lim.tau_max == (math.inf,) * 3 and lim.tv_max == (math.inf,) * 3
+    assert not lim.joint_limits and lim.peak_from == 0.0
+    with pytest.raises(ValueError, match="peak_from: must be a finite number of seconds >= 0"):
+        tuning.Constraints(peak_from=-0.1)
+    with pytest.raises(ValueError, match="peak_from: the peak bound must start within the run"):
+        tuning.setup(SC, "smc", constraints=tuning.Constraints(peak_from=0.5), **KW)
+
+
+def _ev(peak: float, diverged: bool = False) -> tuning.Evaluation:
+    z = np.zeros((2, 3))
+    return tuning.Evaluation("tip_rmse", np.ones(2), np.ones(2), z, np.full((2, 3), peak), z, z,
+                             z, np.array([diverged, False]), 1.0)
+
+
+def test_kept_returns_only_a_set_that_meets_every_bound_on_the_held_out_plants() -> None:
+    lim = tuning.Limits(tau_max=(10.0,) * 3, tv_max=(math.inf,) * 3, q_min=(-9.0,) * 3,
+                        q_max=(9.0,) * 3)
+
+    def result(k: int, value: float, feasible: bool) -> tuning.StudyResult:
+        return tuning.StudyResult("smc", f"s:r{k}", k, 5, 0, value, feasible, (0.0,) * 8, {},
+                                  {}, 1.0, True, (0.0,) * 8)
+
+    res = [result(0, 0.2, True), result(1, 0.1, True), result(2, 0.05, False)]
+    # r1 is best on the tuning plants but breaks the peak bound on a held-out plant: r0 is kept
+    held = {"r0": _ev(9.0), "r1": _ev(11.0), "r2": _ev(1.0), "defaults": _ev(1.0)}
+    assert tuning.kept(res, held, lim) == "r0"
+    # r2 was infeasible on the tuning plants: never kept, however it does held out
+    assert tuning.kept(res, {**held, "r0": _ev(12.0)}, lim) == "defaults"
+    assert tuning.kept(res, {**held, "r0": _ev(9.0, diverged=True), "defaults": _ev(10.5)},
+                       lim) is None
+
+
 def test_a_diverged_rollout_breaks_the_divergence_constraint() -> None:
     # joint 3 under kd·s with a zero-order hold is unstable once kd·dt/m3 > 2 (test_sweep)
     spec = parse("mass=0.2")

@@ -118,12 +118,14 @@ def _bounds(name: str, text: str | None) -> float | tuple[float, ...] | None:
     return vals[0] if len(vals) == 1 else vals
 
 
-def _constraints(tau_max: str | None, tv_max: str | None, bandwidth: float) -> Any:
+def _constraints(tau_max: str | None, tv_max: str | None, bandwidth: float,
+                 peak_from: float | None) -> Any:
     from cyltrack.sweep import tuning
 
     try:
         return tuning.Constraints(tau_max=_bounds("tau-max", tau_max),
-                                  tv_max=_bounds("tv-max", tv_max), bandwidth=bandwidth)
+                                  tv_max=_bounds("tv-max", tv_max), bandwidth=bandwidth,
+                                  peak_from=peak_from)
     except ValueError as exc:
         raise _bad(str(exc)) from None
 
@@ -139,6 +141,9 @@ TAU_HELP = ("peak |tau_cmd| bound per joint, N·m,N,N: one number or three, inf:
             "(default: the plant's tau_max)")
 TV_HELP = ("chattering bound (total variation of tau per second) per joint: one number or "
            "three (default: 2π·bandwidth·tau_max)")
+PEAK_FROM_HELP = ("s: the peak bound holds from this time on (default: the scenario's "
+                  "[tuning] peak_from, else 0, the whole run); an arm started at rest on a "
+                  "moving reference peaks at t = 0, where no gain set can stay under the bound")
 
 
 @app.command()
@@ -155,6 +160,7 @@ def tune(
     holdout: Annotated[int, typer.Option(help="held-out plants the result is judged on")] = 32,
     tau_max: Annotated[str | None, typer.Option(help=TAU_HELP)] = None,
     tv_max: Annotated[str | None, typer.Option(help=TV_HELP)] = None,
+    peak_from: Annotated[float | None, typer.Option(help=PEAK_FROM_HELP)] = None,
     bandwidth: Annotated[float, typer.Option(
         help="actuator bandwidth f_b of the default chattering bound, Hz")] = 50.0,
     vary: Annotated[str | None, typer.Option(help="as for `cyltrack sweep`")] = None,
@@ -168,7 +174,7 @@ def tune(
     on held-out plants; print the kept set as TOML."""
     from cyltrack.sweep import tuning
 
-    cons = _constraints(tau_max, tv_max, bandwidth)
+    cons = _constraints(tau_max, tv_max, bandwidth, peak_from)
     try:
         with console.status(f"tuning {controller} on {scenario} ({seeds} × {trials} trials, "
                             f"{mc} plants each; {holdout} held-out plants)"):
@@ -216,12 +222,24 @@ def tune(
         console.print("[yellow]warning: the defaults beat the result[/yellow] (feasible and "
                       "no worse on the tuning or the held-out plants): keep the defaults, or "
                       "give more trials.")
+    if res.kept is None or res.kept_gains is None:
+        console.print("[red]no gain set is returned:[/red] neither a study's result nor the "
+                      "defaults met every constraint on the held-out plants. Widen the bounds "
+                      "(e.g. --peak-from), or give more trials or tuning plants.")
+        return
+    if res.kept == "defaults":
+        note = "the defaults: no study's feasible result met every bound on the held-out plants"
+    elif res.kept != f"r{c.replicate}":
+        k = next(r for r in res.studies if f"r{r.replicate}" == res.kept)
+        note = (f"study {k.study_name}, trial {k.number}, J = {k.value:.6g} {unit} "
+                f"({objective}): the chosen study's result broke a bound on the held-out plants")
+    else:
+        note = (f"study {c.study_name}, trial {c.number}, J = {c.value:.6g} {unit} "
+                f"({objective}), " + ("feasible" if c.feasible else "INFEASIBLE"))
     console.print(tuning.toml_snippet(
-        controller, c.gains,
-        f"cyltrack tune {scenario} --controller {controller}\nstudy {c.study_name}, trial "
-        f"{c.number}, J = {c.value:.6g} {unit} ({objective}), "
-        + ("feasible" if c.feasible else "INFEASIBLE")), markup=False, highlight=False,
-        soft_wrap=True)
+        controller, res.kept_gains,
+        f"cyltrack tune {scenario} --controller {controller}\n{note}; every bound met on the "
+        f"held-out plants"), markup=False, highlight=False, soft_wrap=True)
 
 
 @app.command()
@@ -239,6 +257,7 @@ def benchmark(
     objective: Annotated[str, typer.Option(help="as for `cyltrack tune`")] = "tip_rmse",
     tau_max: Annotated[str | None, typer.Option(help=TAU_HELP)] = None,
     tv_max: Annotated[str | None, typer.Option(help=TV_HELP)] = None,
+    peak_from: Annotated[float | None, typer.Option(help=PEAK_FROM_HELP)] = None,
     bandwidth: Annotated[float, typer.Option(
         help="actuator bandwidth f_b of the default chattering bound, Hz")] = 50.0,
     vary: Annotated[str | None, typer.Option(help="as for `cyltrack sweep`")] = None,
@@ -276,7 +295,7 @@ def benchmark(
                            holdout=d.holdout if holdout is None else holdout)
     except ValueError as exc:
         raise _bad(str(exc)) from None
-    cons = _constraints(tau_max, tv_max, bandwidth)
+    cons = _constraints(tau_max, tv_max, bandwidth, peak_from)
     out_dir = out if out is not None else Path("out") / "benchmark" / scenario.replace("/", "_")
     console.print(f"budget: {budget.describe()}"
                   + ("; sampled-data grid dt = 1, 0.5, 0.1 ms × delay 0, 1, 2" if robustness

@@ -70,7 +70,8 @@ class Scenario:
     ``model`` is the controllers' nominal arm, ``plant`` the true one; ``disturbance`` is a tuple
     (or None); ``metrics_window`` (t0, t1) s or None; ``vary`` the raw ``[vary]`` table for
     :mod:`cyltrack.sweep` (or None); ``controllers`` the scenario's default controller names (or
-    None: the command's default); ``gains`` gain overrides per controller name.
+    None: the command's default); ``gains`` gain overrides per controller name;
+    ``tuning_*`` the ``[tuning]`` table (the default bounds of tuning and the benchmark).
     """
 
     id: str
@@ -92,6 +93,9 @@ class Scenario:
     metrics_band: float = 0.02
     metrics_atol: float = 0.0
     metrics_resolution: tuple[float, float, float] = RESOLUTION
+    tuning_peak_from: float = 0.0
+    tuning_actuator_limits: bool = True
+    tuning_joint_limits: bool = True
     controllers: tuple[str, ...] | None = None
     gains: dict[str, dict[str, Any]] = field(default_factory=dict)
     vary: dict[str, Any] | None = None
@@ -293,6 +297,9 @@ def build(spec: schema.ScenarioFile, scenario_id: str, source: str) -> Scenario:
         gains[name] = g
     if spec.vary is not None:
         _check_vary(source, spec.vary, "vary")
+    if not spec.tuning.peak_from < spec.duration:
+        raise ScenarioError(source, "tuning.peak_from", f"must be < duration = {spec.duration} "
+                            f"s, got {spec.tuning.peak_from}")
     noise = None
     if spec.noise is not None:
         ns = spec.noise
@@ -312,7 +319,9 @@ def build(spec: schema.ScenarioFile, scenario_id: str, source: str) -> Scenario:
         metrics_band=spec.metrics.band, metrics_atol=spec.metrics.atol,
         metrics_resolution=(RESOLUTION if spec.metrics.resolution is None
                             else _triple(spec.metrics.resolution) or RESOLUTION),
-        controllers=ctrls,
+        tuning_peak_from=spec.tuning.peak_from,
+        tuning_actuator_limits=spec.tuning.actuator_limits,
+        tuning_joint_limits=spec.tuning.joint_limits, controllers=ctrls,
         gains=gains, vary=spec.vary, source=source)
 
 

@@ -205,6 +205,18 @@ class MetricsSpec(Strict):
     resolution: PosTriple | None = None
 
 
+class TuningSpec(Strict):
+    """The bounds ``cyltrack tune`` and ``cyltrack benchmark`` hold a gain set to by default
+    (:class:`cyltrack.sweep.tuning.Constraints`; their options override them): the peak of the
+    commanded torque under the plant's ``tau_max`` from ``peak_from`` s on, with
+    ``actuator_limits`` (false: the scenario has no actuators, so no peak or chattering bound),
+    and the plant's joint limits with ``joint_limits``. A scenario should say why."""
+
+    peak_from: NonNeg = Field(default=0.0, description="s; the peak bound holds from here on")
+    actuator_limits: bool = True
+    joint_limits: bool = True
+
+
 GainValue = float | list[float]
 
 
@@ -231,6 +243,7 @@ class ScenarioFile(Strict):
         default=None, description="'arm' (the plant's tau_max) or three limits; omitted: none")
     bounds: BoundsSpec | None = None
     metrics: MetricsSpec = Field(default_factory=MetricsSpec)
+    tuning: TuningSpec = Field(default_factory=TuningSpec)
     controllers: Annotated[list[str], Field(min_length=1)] | None = Field(
         default=None, description="default controllers of this scenario (registry names)")
     gains: dict[str, dict[str, GainValue]] = Field(

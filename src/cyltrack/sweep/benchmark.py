@@ -9,7 +9,12 @@ Protocol, for each controller (every law with a search space unless told otherwi
 2. evaluate every replicate's result and the defaults on ``holdout`` held-out plants
    (:func:`cyltrack.sweep.tuning.holdout_seed`: a seed stream apart from the tuning plants'),
    the same plants for every controller, so the comparisons are paired;
-3. with ``robustness``, evaluate the kept gains again at each control period of ``DT_GRID``
+3. keep (:func:`cyltrack.sweep.tuning.kept`) the first of the replicates' feasible results
+   (best on the tuning plants first), then the defaults, that meets every constraint on the
+   held-out plants too; a law where none does keeps nothing (no gains are returned or written
+   for it, and the league's ``kept`` column says ``none``). No returned set breaks a bound on
+   the held-out plants;
+4. with ``robustness``, evaluate the kept gains again at each control period of ``DT_GRID``
    and each delay of ``DELAY_GRID`` control periods (``delay_steps``) on the same plants.
 
 The budget (trials × tuning plants per study, studies per law, held-out plants) is the same for
@@ -18,7 +23,9 @@ SMC). Both objective and constraints are :mod:`~cyltrack.sweep.tuning`'s (SI uni
 scenario's metrics window, actuator and chattering bounds from the plant).
 
 The league (``league.csv``, ``league.md``), sorted by the held-out mean objective: per law the
-tuned set's feasibility on the tuning plants, its held-out mean objective and per-joint RMSE,
+kept set (``r<k>``, ``defaults`` or ``none``; every other column describes the kept set, or the
+chosen replicate's where none is kept), the chosen replicate's feasibility on the tuning
+plants, its held-out mean objective and per-joint RMSE,
 ``ratio`` = mean(law) / mean(reference) over the plants where neither diverged with the BCa
 95 % interval of :func:`cyltrack.stats.paired_ratio` and the verdict on "the reference is lower"
 (:func:`cyltrack.stats.verdict`, resolution the scenario's ``metrics.atol``), divergences and
@@ -35,7 +42,8 @@ resumes inside a study) and ``r<k>.json`` (a finished study's result), ``eval/<l
 @<dt>-d<delay>.parquet`` (per-rollout held-out evaluations), then ``league.csv``/``.md``,
 ``robustness.csv``/``.md``, ``trials.csv`` (every trial of every study), ``gains.toml`` (the
 kept gains as ``[gains.<law>]`` tables with their provenance as comments: paste them into a
-scenario file, or :func:`load_gains`) and ``figures/pareto_chattering.png``,
+scenario file, or :func:`load_gains`; :func:`shipped_gains` reads the ones shipped with
+cyltrack) and ``figures/pareto_chattering.png``,
 ``figures/pareto_energy.png`` (each law's non-dominated trials: objective against chattering
 and against energy, both as fractions of their bounds).
 
@@ -220,9 +228,29 @@ def load_gains(path: str | Path) -> dict[str, dict[str, Any]]:
     """The ``[gains.<law>]`` tables of a ``gains.toml`` (or a scenario file) as override dicts
     for :func:`cyltrack.control.make` (per-joint values as tuples)."""
     with open(path, "rb") as fh:
-        data = tomllib.load(fh)
+        return _gain_tables(tomllib.load(fh))
+
+
+def _gain_tables(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     return {name: {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}
             for name, table in data.get("gains", {}).items()}
+
+
+def shipped_gains(scenario: str) -> dict[str, dict[str, Any]]:
+    """The gains ``cyltrack benchmark`` kept on a shipped scenario and shipped with cyltrack
+    (``cyltrack/data/gains/<id, / as _>.toml``, its provenance in the file's comments), as
+    :func:`load_gains` reads them: ``control.make(name, **shipped_gains(id)[name])``. An id
+    without ``@version`` is the highest shipped version; {} where none are shipped."""
+    from importlib.resources import files
+
+    from cyltrack import scenarios
+
+    sid = scenarios.get(scenario).id
+    path = files("cyltrack") / "data" / "gains" / f"{slug(sid)}.toml"
+    if not path.is_file():
+        return {}
+    with path.open("rb") as fh:
+        return _gain_tables(tomllib.load(fh))
 
 
 # -- the result -----------------------------------------------------------------------------------
@@ -261,6 +289,7 @@ def _worst(x: np.ndarray, bound: Sequence[float], ok: np.ndarray) -> float:
 
 
 def _league(names: Sequence[str], chosen: Mapping[str, tuning.StudyResult],
+            labels: Mapping[str, str], kept: Mapping[str, str | None],
             studies: Mapping[str, list[tuning.StudyResult]],
             evs: Mapping[tuple[str, str, float, int], tuning.Evaluation],
             nominal: tuple[float, int],
@@ -271,9 +300,9 @@ def _league(names: Sequence[str], chosen: Mapping[str, tuning.StudyResult],
     from cyltrack.stats import verdict
 
     dt0, d0 = nominal
-    tuned = {n: evs[(n, f"r{chosen[n].replicate}", dt0, d0)] for n in names}
+    tuned = {n: evs[(n, labels[n], dt0, d0)] for n in names}
     if reference is None:
-        good = [n for n in names if chosen[n].feasible and not tuned[n].diverged.any()
+        good = [n for n in names if kept[n] is not None and not tuned[n].diverged.any()
                 and math.isfinite(_mean(tuned[n]))]
         pool = good or [n for n in names if math.isfinite(_mean(tuned[n]))] or list(names)
         reference = min(pool, key=lambda n: (_mean(tuned[n]) if math.isfinite(_mean(tuned[n]))
@@ -293,9 +322,9 @@ def _league(names: Sequence[str], chosen: Mapping[str, tuning.StudyResult],
             dflt.feasible(limits) and (not ev.feasible(limits) or dflt.score() < ev.score()))
         worst, worst_at, div_at = 1.0, "", 0
         for dt, d in grid:
-            if (dt, d) == nominal or (n, f"r{chosen[n].replicate}", dt, d) not in evs:
+            if (dt, d) == nominal or (n, labels[n], dt, d) not in evs:
                 continue
-            c = evs[(n, f"r{chosen[n].replicate}", dt, d)]
+            c = evs[(n, labels[n], dt, d)]
             div_at += int(c.diverged.any())
             both = ok & ~c.diverged
             if both.any():
@@ -304,6 +333,7 @@ def _league(names: Sequence[str], chosen: Mapping[str, tuning.StudyResult],
                     worst, worst_at = x, f"{_dt_label(dt)}, {d} delay"
         rows.append({
             "controller": n,
+            "kept": kept[n] or "none",
             "tuned_feasible": chosen[n].feasible,
             "J_tuning": chosen[n].value,
             "heldout_mean": _mean(ev),
@@ -333,7 +363,7 @@ def _league(names: Sequence[str], chosen: Mapping[str, tuning.StudyResult],
     return df.reset_index(drop=True), reference
 
 
-def _robustness(names: Sequence[str], chosen: Mapping[str, tuning.StudyResult],
+def _robustness(names: Sequence[str], labels: Mapping[str, str],
                 evs: Mapping[tuple[str, str, float, int], tuning.Evaluation],
                 grid: Sequence[tuple[float, int]], nominal: tuple[float, int],
                 limits: tuning.Limits, resolution: float) -> pd.DataFrame:
@@ -343,14 +373,14 @@ def _robustness(names: Sequence[str], chosen: Mapping[str, tuning.StudyResult],
 
     rows = []
     for dt, d in grid:
-        here = {n: evs[(n, f"r{chosen[n].replicate}", dt, d)] for n in names}
+        here = {n: evs[(n, labels[n], dt, d)] for n in names}
         means = {n: _mean(e) for n, e in here.items()}
         finite = [n for n in names if math.isfinite(means[n]) and not here[n].diverged.any()]
         best = min(finite or names, key=lambda n: (means[n] if math.isfinite(means[n])
                                                    else math.inf, n))
         for n in names:
             ev = here[n]
-            base = evs[(n, f"r{chosen[n].replicate}", *nominal)]
+            base = evs[(n, labels[n], *nominal)]
             own = tuning.paired(base, ev)
             vs = None if n == best else tuning.paired(here[best], ev)
             ok = ~ev.diverged
@@ -387,6 +417,8 @@ def _markdown(df: pd.DataFrame, floats: Mapping[str, str]) -> str:
 
 
 def _gains_toml(sc: Any, names: Sequence[str], chosen: Mapping[str, tuning.StudyResult],
+                studies: Mapping[str, list[tuning.StudyResult]],
+                kept: Mapping[str, str | None], gains: Mapping[str, dict[str, Any]],
                 manifest: Mapping[str, Any]) -> str:
     b = manifest["budget"]
     head = [f"cyltrack benchmark {sc.id}: the gains kept for each law (cyltrack "
@@ -395,19 +427,32 @@ def _gains_toml(sc: Any, names: Sequence[str], chosen: Mapping[str, tuning.Study
             f"per law (tuning root seed {manifest['seed']}, replicates 0..{b['seeds'] - 1}), "
             f"judged on {b['holdout']} held-out plants",
             f"objective: {manifest['objective']} over {manifest['window']} s; constraints: "
-            f"peak |tau_cmd| <= {manifest['limits']['tau_max']}, chattering <= "
-            f"{[round(x, 6) for x in manifest['limits']['tv_max']]}, no divergence, "
-            f"joint limits",
+            f"peak |tau_cmd| <= {manifest['limits']['tau_max']} from t = "
+            f"{manifest['limits']['peak_from']} s on, chattering <= "
+            f"{[round(x, 6) for x in manifest['limits']['tv_max']]}, no divergence"
+            + (", joint limits" if manifest['limits']['joint_limits'] else ""),
+            "each table is a set that met every constraint on the tuning and the held-out "
+            "plants; a law without a table had none",
             "paste the [gains.*] tables into a scenario file, or "
             "cyltrack.sweep.benchmark.load_gains(path)"]
     parts = ["\n".join(f"# {h}" for h in head) + "\n"]
     for n in names:
-        r = chosen[n]
-        note = (f"replicate {r.replicate}, trial {r.number} of {r.trials}: J = {r.value!r} on "
-                f"the tuning plants; " + ("feasible" if r.feasible else
-                                          "INFEASIBLE: no trial met every constraint") +
-                ("; the defaults score better" if r.defaults_better else ""))
-        parts.append(tuning.toml_snippet(n, r.gains, note))
+        r, k = chosen[n], kept[n]
+        if k is None:
+            parts.append(f"# {n}: none kept. No replicate's result nor the defaults met every "
+                         f"constraint on the held-out plants (the tuning plants' best: "
+                         f"replicate {r.replicate}, trial {r.number}, J = {r.value!r}, "
+                         + ("feasible there" if r.feasible else "infeasible there") + ")\n")
+            continue
+        if k == "defaults":
+            note = ("the defaults (with the scenario's overrides): no replicate's feasible "
+                    "result met every constraint on the held-out plants")
+        else:
+            r = next(x for x in studies[n] if f"r{x.replicate}" == k)
+            note = (f"replicate {r.replicate}, trial {r.number} of {r.trials}: J = {r.value!r} "
+                    f"on the tuning plants; feasible on the tuning and the held-out plants"
+                    + ("; the defaults score better" if r.defaults_better else ""))
+        parts.append(tuning.toml_snippet(n, gains[n], note))
     return "\n".join(parts)
 
 
@@ -426,7 +471,8 @@ def plot_fronts(trials: pd.DataFrame, chosen: Mapping[str, tuning.StudyResult], 
                 unit: str) -> list[Path]:
     """figures/pareto_chattering.png and pareto_energy.png: each law's non-dominated trials
     (tuning plants, all replicates, rollouts that did not diverge) as a step line, its kept set
-    as a marker; the chattering bound as a dashed line at 1."""
+    as a marker (``chosen``: the kept replicates' results; a law that kept the defaults or
+    nothing has no marker); the chattering bound as a dashed line at 1."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -550,19 +596,36 @@ def benchmark(scenario: Any, *, controllers: Sequence[str] | None = None,
                 mc_mod.make_executor(n_workers, None, None, 5.0) if n_workers > 1 else
                 mc_mod.make_executor(None, None, None, 5.0))
     local = executor.name == "local"
+    results: dict[str, list[tuning.StudyResult]] = {}
     try:
         studies = _run_studies(sc, names, budget, kwargs, out_dir, executor, local, progress)
-        chosen = {n: tuning.choose(studies[n][0]) for n in names}
-        evs = _run_evals(sc, names, budget, kwargs, seed, out_dir, executor, studies, chosen,
-                         setups, nominal, grid, progress)
+        results = {n: studies[n][0] for n in names}
+        chosen = {n: tuning.choose(results[n]) for n in names}
+        ekw = {k: v for k, v in kwargs.items() if k not in ("mc", "seed")}
+        first = [EvalTask(sc, n, label, g, *nominal, budget.holdout, int(seed), ekw)
+                 for n in names
+                 for label, g in [*((f"r{r.replicate}", r.gains) for r in results[n]),
+                                  ("defaults", setups[n].base)]]
+        n_grid = len(names) * sum((dt, d) != nominal for dt, d in grid)
+        evs = _run_evals(first, out_dir, executor, setups[names[0]], progress, n_grid)
+        kept = {n: tuning.kept(results[n], {lab: e for (m, lab, dt, d), e in evs.items()
+                                            if m == n and (dt, d) == nominal}, s0.limits)
+                for n in names}
+        labels = {n: kept[n] or f"r{chosen[n].replicate}" for n in names}
+        gains = {n: dict(setups[n].base) if labels[n] == "defaults" else
+                 next(r.gains for r in results[n] if f"r{r.replicate}" == labels[n])
+                 for n in names}
+        second = [EvalTask(sc, n, labels[n], gains[n], dt, d, budget.holdout, int(seed), ekw)
+                  for n in names for dt, d in grid if (dt, d) != nominal]
+        evs.update(_run_evals(second, out_dir, executor, setups[names[0]], progress, 0,
+                              len(first)))
     finally:
         executor.close()
 
-    results = {n: studies[n][0] for n in names}
     resolution = float(getattr(sc, "metrics_atol", 0.0) or 0.0)
-    league, ref = _league(names, chosen, results, evs, nominal, s0.limits, reference,
-                          resolution, grid)
-    rob = (_robustness(names, chosen, evs, grid, nominal, s0.limits, resolution)
+    league, ref = _league(names, chosen, labels, kept, results, evs, nominal, s0.limits,
+                          reference, resolution, grid)
+    rob = (_robustness(names, labels, evs, grid, nominal, s0.limits, resolution)
            if grid else None)
     trials = pd.DataFrame([row for n in names for row in studies[n][1]])
     league.to_csv(out_dir / "league.csv", index=False)
@@ -576,11 +639,14 @@ def benchmark(scenario: Any, *, controllers: Sequence[str] | None = None,
                       f"# {sc.id}: the kept gains at other control periods and delays\n\n"
                       + _markdown(rob, {"dt_ms": "g"}))
     trials.to_csv(out_dir / "trials.csv", index=False)
-    _write_atomic(out_dir / "gains.toml", _gains_toml(sc, names, chosen, manifest))
+    _write_atomic(out_dir / "gains.toml", _gains_toml(sc, names, chosen, results, kept, gains,
+                                                      manifest))
     if plots:
-        plot_fronts(trials, chosen, out_dir / "figures", unit)
+        marks = {n: r for n in names for r in results[n] if f"r{r.replicate}" == kept[n]}
+        plot_fronts(trials, marks, out_dir / "figures", unit)
     return BenchmarkResult(league=league, robustness=rob,
-                           gains={n: chosen[n].gains for n in names}, studies=results,
+                           gains={n: gains[n] for n in names if kept[n] is not None},
+                           studies=results,
                            evaluations=evs, reference=ref, budget=budget, limits=s0.limits,
                            out=out_dir)
 
@@ -648,27 +714,13 @@ def _run_studies(sc: Any, names: Sequence[str], budget: Budget, kwargs: Mapping[
     return out_map
 
 
-def _run_evals(sc: Any, names: Sequence[str], budget: Budget, kwargs: Mapping[str, Any],
-               seed: int, out: Path, executor: Any,
-               studies: Mapping[str, tuple[list[tuning.StudyResult], list[dict[str, Any]]]],
-               chosen: Mapping[str, tuning.StudyResult], setups: Mapping[str, tuning.Setup],
-               nominal: tuple[float, int], grid: Sequence[tuple[float, int]],
-               progress: Callable[[str, str, int, int], None] | None,
-               ) -> dict[tuple[str, str, float, int], tuning.Evaluation]:
+def _run_evals(tasks: Sequence[EvalTask], out: Path, executor: Any, s0: tuning.Setup,
+               progress: Callable[[str, str, int, int], None] | None, later: int = 0,
+               before: int = 0) -> dict[tuple[str, str, float, int], tuning.Evaluation]:
+    """Run (or read back from ``eval/``) the evaluation ``tasks``; ``before`` evaluations were
+    done in an earlier phase and ``later`` are to come (the progress hook's counts)."""
     import pandas as pd
 
-    ekw = {k: v for k, v in kwargs.items() if k not in ("mc", "seed")}
-    tasks: list[EvalTask] = []
-    for n in names:
-        for r in studies[n][0]:
-            tasks.append(EvalTask(sc, n, f"r{r.replicate}", r.gains, *nominal, budget.holdout,
-                                  int(seed), ekw))
-        tasks.append(EvalTask(sc, n, "defaults", setups[n].base, *nominal, budget.holdout,
-                              int(seed), ekw))
-        for dt, d in grid:
-            if (dt, d) != nominal:
-                tasks.append(EvalTask(sc, n, f"r{chosen[n].replicate}", chosen[n].gains, dt, d,
-                                      budget.holdout, int(seed), ekw))
     frames: dict[tuple[str, str, float, int], pd.DataFrame] = {}
     todo = []
     for t in tasks:
@@ -679,8 +731,9 @@ def _run_evals(sc: Any, names: Sequence[str], budget: Budget, kwargs: Mapping[st
             todo.append(t)
     # the fine control periods cost most: start them first
     todo.sort(key=lambda t: -TRIAL_COST.get(t.controller, 1.0) / t.dt)
+    total = before + len(tasks) + later
     if progress is not None:
-        progress("evaluations", "", len(frames), len(tasks))
+        progress("evaluations", "", before + len(frames), total)
     for t, df in executor.map(run_eval, todo):
         path = eval_path(out, t)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -689,11 +742,11 @@ def _run_evals(sc: Any, names: Sequence[str], budget: Budget, kwargs: Mapping[st
         os.replace(tmp, path)
         frames[(t.controller, t.label, t.dt, t.delay)] = df
         if progress is not None:
-            progress("evaluations", "", len(frames), len(tasks))
-    duration = setups[names[0]].duration
-    objective = setups[names[0]].objective
-    return {k: tuning.Evaluation.from_frame(df, objective, duration) for k, df in frames.items()}
+            progress("evaluations", "", before + len(frames), total)
+    return {k: tuning.Evaluation.from_frame(df, s0.objective, s0.duration)
+            for k, df in frames.items()}
 
 
 __all__ = ["DEFAULT_BUDGET", "DELAY_GRID", "DT_GRID", "BenchmarkResult", "Budget", "EvalTask",
-           "StudyTask", "benchmark", "load_gains", "plot_fronts", "run_eval", "run_study"]
+           "StudyTask", "benchmark", "load_gains", "plot_fronts", "run_eval", "run_study",
+           "shipped_gains"]

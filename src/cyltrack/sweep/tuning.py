@@ -30,8 +30,17 @@ torque constraints below need the whole run; so each trial saves the trajectorie
 
 Constraints (:class:`Constraints`; a trial is *feasible* when all hold on every tuning plant):
 
-- peak torque: max_t |τ_cmd,j| ≤ τ_max,j over the whole run (the commanded torque: what the law
-  asks of the actuator). Default τ_max: the scenario plant's ``ArmParameters.tau_max``.
+- peak torque: max |τ_cmd,j(t)| ≤ τ_max,j for t ≥ T_peak (the commanded torque: what the law
+  asks of the actuator). Default τ_max: the scenario plant's ``ArmParameters.tau_max``, or no
+  bound where the scenario's ``[tuning]`` table says ``actuator_limits = false`` (the paper's
+  scenarios, which have no actuators). T_peak (``peak_from``, ``--peak-from``, the scenario's
+  ``[tuning] peak_from``; default 0: the whole run). Why a start: an arm that starts at rest on
+  a moving reference (the physical scenarios) begins with an error no actuator can remove at
+  once, and every law's first command answers it. On physical/mismatch the peak is always at
+  t = 0 (SMC's defaults command 1747 N·m on θ1 there, 17× the limit), so under the literal bound
+  only two of ten laws have a feasible set, and the bound says nothing about tracking. From
+  T_peak on the bound holds; before it the command is clipped by the scenario's saturation
+  where it has one, as a real drive would clip it.
 - chattering: the total variation of the applied τ_j per second over the run (the
   ``chattering`` metric) ≤ TV_max,j. Default TV_max,j = 2π f_b τ_max,j with f_b = 50 Hz
   (``DEFAULT_BANDWIDTH``). Why: by Bernstein's inequality a torque bounded by τ_max whose
@@ -45,7 +54,8 @@ Constraints (:class:`Constraints`; a trial is *feasible* when all hold on every 
   engineer's guide to sliding mode control", IEEE Trans. Control Syst. Technol. 7(3), 1999).
   It is a stated choice, not a measured drive: give ``bandwidth`` or ``tv_max`` for a real one.
 - no rollout diverges (the engine's divergence checks).
-- joint limits: q_min ≤ q ≤ q_max of the scenario plant, checked here on the saved trajectory.
+- joint limits: q_min ≤ q ≤ q_max of the scenario plant, checked here on the saved trajectory
+  (off where the scenario's ``[tuning]`` says ``joint_limits = false``).
   TODO(joint limits): when the engine reports joint-limit violations itself, read them from the
   batch result instead (the ``excess`` output of :func:`rollout_stats` is the one place).
 
@@ -211,14 +221,17 @@ def _triple(name: str, value: float | Sequence[float] | None) -> tuple[float, fl
 @dataclass(frozen=True)
 class Constraints:
     """What a feasible gain set must respect (module docstring). ``None`` takes the scenario's
-    physics: ``tau_max`` the plant's actuator limits, ``tv_max`` 2π·``bandwidth``·τ_max; a
-    number applies to every joint, ``inf`` removes a bound."""
+    physics (its plant and its ``[tuning]`` table): ``tau_max`` the plant's actuator limits (no
+    bound if the scenario has no actuators), ``tv_max`` 2π·``bandwidth``·τ_max, ``peak_from``
+    the time from which the peak bound holds (s; the scenario's, default 0), ``joint_limits``
+    the scenario's (default on); a number applies to every joint, ``inf`` removes a bound."""
 
     tau_max: float | Sequence[float] | None = None
     tv_max: float | Sequence[float] | None = None
     bandwidth: float = DEFAULT_BANDWIDTH
     divergence: bool = True
-    joint_limits: bool = True
+    joint_limits: bool | None = None
+    peak_from: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tau_max", _triple("tau_max", self.tau_max))
@@ -227,17 +240,31 @@ class Constraints:
         if isinstance(b, bool) or not isinstance(b, int | float) or not (0 < b < math.inf):
             raise ValueError(f"bandwidth: must be a finite number > 0 Hz, got {b!r}")
         object.__setattr__(self, "bandwidth", float(b))
+        t = self.peak_from
+        if t is not None:
+            if isinstance(t, bool) or not isinstance(t, int | float) or not (0 <= t < math.inf):
+                raise ValueError(f"peak_from: must be a finite number of seconds >= 0, got "
+                                 f"{t!r}")
+            object.__setattr__(self, "peak_from", float(t))
 
-    def resolve(self, plant: Any) -> Limits:
-        """The bounds for ``plant`` (a CylindricalArm: its ``params.tau_max``, q_min, q_max)."""
+    def resolve(self, plant: Any, scenario: Any = None) -> Limits:
+        """The bounds for ``plant`` (a CylindricalArm: its ``params.tau_max``, q_min, q_max)
+        and ``scenario``'s ``[tuning]`` defaults (``tuning_actuator_limits``,
+        ``tuning_joint_limits``, ``tuning_peak_from``; absent: on, on, 0)."""
         p = plant.params
-        tau = np.asarray(self.tau_max if self.tau_max is not None else p.tau_max, dtype=float)
+        actuators = bool(getattr(scenario, "tuning_actuator_limits", True))
+        tau = np.asarray(self.tau_max if self.tau_max is not None else
+                         p.tau_max if actuators else (math.inf,) * 3, dtype=float)
         tv = (np.asarray(self.tv_max, dtype=float) if self.tv_max is not None
               else 2.0 * math.pi * self.bandwidth * tau)
+        joints = (self.joint_limits if self.joint_limits is not None
+                  else bool(getattr(scenario, "tuning_joint_limits", True)))
+        t0 = (self.peak_from if self.peak_from is not None
+              else float(getattr(scenario, "tuning_peak_from", 0.0)))
         return Limits(tau_max=tuple(tau.tolist()), tv_max=tuple(tv.tolist()),
                       q_min=tuple(float(x) for x in p.q_min),
                       q_max=tuple(float(x) for x in p.q_max),
-                      divergence=self.divergence, joint_limits=self.joint_limits)
+                      divergence=self.divergence, joint_limits=joints, peak_from=float(t0))
 
 
 @dataclass(frozen=True)
@@ -250,6 +277,8 @@ class Limits:
     q_max: tuple[float, ...]
     divergence: bool = True
     joint_limits: bool = True
+    #: s: the peak bound holds for t >= peak_from (module docstring)
+    peak_from: float = 0.0
 
     def as_dict(self) -> dict[str, Any]:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
@@ -283,8 +312,9 @@ class Evaluation:
     """One gain set on N plants: per rollout, what the objective and the constraints read.
 
     ``value`` (N,) the rollout's objective (NaN where it diverged); ``tip`` (N,) the windowed
-    tip RMSE, m; ``error`` (N, 3) the windowed per-joint RMSE (rad, m, m); over the whole run:
-    ``peak`` (N, 3) max |τ_cmd|, ``chattering`` (N, 3) the total variation of τ per second,
+    tip RMSE, m; ``error`` (N, 3) the windowed per-joint RMSE (rad, m, m); ``peak`` (N, 3)
+    max |τ_cmd| from the limits' ``peak_from`` on; over the whole run: ``chattering`` (N, 3)
+    the total variation of τ per second,
     ``energy`` (N, 3) ∫τ² dt, ``excess`` (N, 3) the largest excursion beyond the joint limits
     (0 inside); ``diverged`` (N,); ``duration`` s of the run.
     """
@@ -380,10 +410,11 @@ class Evaluation:
 
 
 @njit(cache=True, error_model="numpy")
-def rollout_stats(q, q_ref, tau, cmd, rows, k0, k1, q_min, q_max, dt, peak, tv, energy,
+def rollout_stats(q, q_ref, tau, cmd, rows, kp, k0, k1, q_min, q_max, dt, peak, tv, energy,
                   excess, err, tip):
     """One pass over each saved rollout i (the first ``rows[i]`` samples of a uniform grid of
-    step ``dt``): whole-run max |τ_cmd|, total variation of τ per second, ∫τ² dt (trapezoid),
+    step ``dt``): max |τ_cmd| over samples kp … (the peak bound's span), total variation of
+    τ per second, ∫τ² dt (trapezoid),
     excursion beyond [q_min, q_max]; over the window's samples k0 … k1 − 1 (only for a rollout
     that ran to the end), the RMS per joint of e = q_d − q and of the tip error
     ‖p(q) − p(q_d)‖ with p(q) = (q3 cos θ1, q3 sin θ1, q2). Outputs (N, 3), tip (N,)."""
@@ -399,7 +430,9 @@ def rollout_stats(q, q_ref, tau, cmd, rows, k0, k1, q_min, q_max, dt, peak, tv, 
             for k in range(r):
                 u = tau[i, k, j]
                 c = abs(cmd[i, k, j])
-                if c > pk:
+                if k < kp:
+                    pass
+                elif c > pk:
                     pk = c
                 elif c != c:
                     nan = True
@@ -408,7 +441,7 @@ def rollout_stats(q, q_ref, tau, cmd, rows, k0, k1, q_min, q_max, dt, peak, tv, 
                 u2 += u * u
                 x = q[i, k, j]
                 ex = max(ex, x - q_max[j], q_min[j] - x)
-            peak[i, j] = pk if r > 0 and not nan else np.inf
+            peak[i, j] = pk if r > kp and not nan else np.inf
             tv[i, j] = var / ((r - 1) * dt) if r > 1 else np.nan
             if r > 1:
                 energy[i, j] = dt * (u2 - 0.5 * (tau[i, 0, j] ** 2 + tau[i, r - 1, j] ** 2))
@@ -454,10 +487,10 @@ def _batch_inputs(sc: Any, spec: VarySpec, items: Sequence[mc_mod.Draw],
 def evaluate(sc: Any, controller: str, gains: Mapping[str, Any], items: Sequence[mc_mod.Draw],
              *, spec: VarySpec, duration: float, window: tuple[float, float],
              objective: str = "tip_rmse", options: Mapping[str, Any] | None = None,
-             max_bytes: int = MAX_BYTES) -> Evaluation:
+             max_bytes: int = MAX_BYTES, peak_from: float = 0.0) -> Evaluation:
     """Run ``controller`` with ``gains`` on the drawn plants ``items`` and measure what the
-    objective and the constraints read (:class:`Evaluation`). ``options`` go to
-    :func:`cyltrack.simulate_batch` (e.g. ``dt_control``, ``delay_steps``)."""
+    objective and the constraints read (:class:`Evaluation`; the peak from ``peak_from`` s on).
+    ``options`` go to :func:`cyltrack.simulate_batch` (e.g. ``dt_control``, ``delay_steps``)."""
     from cyltrack import metrics
     from cyltrack.sim.batch import simulate_batch
 
@@ -496,7 +529,9 @@ def evaluate(sc: Any, controller: str, gains: Mapping[str, Any], items: Sequence
         idx = np.flatnonzero(metrics._window_mask(res.t, window))
         b = a + len(part)
         rows = np.ascontiguousarray(res.status[:, 0], dtype=np.int64)
-        rollout_stats(tr["q"], res.q_d, tr["tau"], tr["tau_cmd"], rows, int(idx[0]),
+        # the first sample at or after peak_from (a rounding's tolerance on the grid)
+        kp = int(np.searchsorted(res.t, float(peak_from) - 1e-9 * max(1.0, duration)))
+        rollout_stats(tr["q"], res.q_d, tr["tau"], tr["tau_cmd"], rows, kp, int(idx[0]),
                       int(idx[-1]) + 1, q_min, q_max, float(res.t[1] - res.t[0]),
                       out["peak"][a:b], out["chattering"][a:b], out["energy"][a:b],
                       out["excess"][a:b], out["error"][a:b], tip[a:b])
@@ -593,7 +628,7 @@ class Setup:
                         self.plants if items is None else items, spec=self.spec,
                         duration=self.duration, window=self.window, objective=self.objective,
                         options={**self.options, **dict(options or {})},
-                        max_bytes=self.max_bytes)
+                        max_bytes=self.max_bytes, peak_from=self.limits.peak_from)
 
 
 def setup(scenario: Any, controller: str, *, objective: str = "tip_rmse", mc: int = 8,
@@ -621,10 +656,13 @@ def setup(scenario: Any, controller: str, *, objective: str = "tip_rmse", mc: in
                      seed=seed, chunk=mc, duration=duration, options=options)
     task = p0.tasks[0]
     dt = float({**dict(sc.run_kwargs()), **options}.get("dt_control", 1e-3))
+    limits = (constraints or Constraints()).resolve(sc.plant, sc)
+    if limits.peak_from >= task.duration:
+        raise ValueError(f"peak_from: the peak bound must start within the run of "
+                         f"{task.duration} s, got {limits.peak_from} s")
     return Setup(sc, controller, base, sp, task.spec, draws(sc, task.spec, int(seed), int(mc), dt),
-                 task.duration, objective_window(sc, task.duration), objective,
-                 (constraints or Constraints()).resolve(sc.plant), float(divergence_value),
-                 dict(options), int(max_bytes))
+                 task.duration, objective_window(sc, task.duration), objective, limits,
+                 float(divergence_value), dict(options), int(max_bytes))
 
 
 def _settings(s: Setup, seed: int, replicate: int) -> dict[str, Any]:
@@ -816,7 +854,12 @@ class TuneResult:
     tuning plants among the feasible ones (else the least infeasible); ``heldout`` its
     evaluation on the held-out plants, ``heldout_defaults`` the defaults', ``heldout_replicates``
     every replicate's (the spread); ``ratio`` mean(defaults) / mean(chosen) of the held-out
-    objective over the rollouts where neither diverged (> 1: the tuned set is lower)."""
+    objective over the rollouts where neither diverged (> 1: the tuned set is lower).
+
+    ``kept`` is the set returned (:func:`kept`): ``"r<k>"`` (a replicate's result), ``"defaults"``
+    or None; ``kept_gains`` its gains. No set is returned that breaks a constraint on the held-out
+    plants: where every candidate does, ``kept`` is None (without held-out plants, the chosen
+    replicate's label)."""
 
     studies: tuple[StudyResult, ...]
     chosen: StudyResult
@@ -825,6 +868,8 @@ class TuneResult:
     heldout_defaults: Evaluation | None
     heldout_replicates: tuple[Evaluation, ...]
     ratio: PairedRatio | None
+    kept: str | None = None
+    kept_gains: dict[str, Any] | None = None
 
     @property
     def defaults_better(self) -> bool:
@@ -840,13 +885,34 @@ class TuneResult:
         return (not c.feasible(self.limits)) or d.score() < c.score()
 
 
+def ranked(results: Sequence[StudyResult]) -> list[StudyResult]:
+    """The replicates in the order :func:`choose` prefers them: the feasible by J, then the
+    infeasible by their violation."""
+    def key(r: StudyResult) -> tuple[float, ...]:
+        if r.feasible:
+            return (0.0, r.value, r.replicate)
+        return (1.0, sum(max(0.0, c) for c in r.constraints), r.value, r.replicate)
+
+    return sorted(results, key=key)
+
+
 def choose(results: Sequence[StudyResult]) -> StudyResult:
     """The replicate to keep: the lowest J among the feasible, else the least violation."""
-    feas = [r for r in results if r.feasible]
-    if feas:
-        return min(feas, key=lambda r: (r.value, r.replicate))
-    return min(results, key=lambda r: (sum(max(0.0, c) for c in r.constraints), r.value,
-                                       r.replicate))
+    return ranked(results)[0]
+
+
+def kept(results: Sequence[StudyResult], heldout: Mapping[str, Evaluation],
+         limits: Limits) -> str | None:
+    """The gain set to return, judged on the held-out plants: the first of the replicates in
+    :func:`ranked` order, then the defaults (``heldout`` keys ``"r<k>"`` and ``"defaults"``),
+    whose held-out evaluation meets every constraint; None if none does. A set feasible on the
+    tuning plants can break a bound on a plant it never saw; it is then not returned."""
+    for label in [f"r{r.replicate}" for r in ranked(results)
+                  if r.feasible] + ["defaults"]:
+        ev = heldout.get(label)
+        if ev is not None and ev.feasible(limits):
+            return label
+    return None
 
 
 def paired(a: Evaluation, b: Evaluation, seed: int = 0) -> PairedRatio | None:
@@ -888,17 +954,23 @@ def tune_seeds(scenario: Any, controller: str, *, seeds: int = 3, holdout: int =
     opts = {k: v for k, v in kwargs.items() if k not in ("progress", "until")}
     s = setup(scenario, controller, seed=seed, **opts)
     if holdout == 0:
-        return TuneResult(tuple(results), chosen, s.limits, None, None, (), None)
+        return TuneResult(tuple(results), chosen, s.limits, None, None, (), None,
+                          f"r{chosen.replicate}", chosen.gains)
     dt = float({**dict(s.scenario.run_kwargs()), **s.options}.get("dt_control", 1e-3))
     held = draws(s.scenario, s.spec, holdout_seed(seed), holdout, dt)
     reps = tuple(s.evaluate(r.gains, held) for r in results)
     ev = reps[results.index(chosen)]
     ev_def = s.evaluate(s.base, held)
-    return TuneResult(tuple(results), chosen, s.limits, ev, ev_def, reps, paired(ev, ev_def))
+    label = kept(results, {**{f"r{r.replicate}": e for r, e in zip(results, reps, strict=True)},
+                           "defaults": ev_def}, s.limits)
+    gains = (None if label is None else dict(s.base) if label == "defaults" else
+             next(r.gains for r in results if f"r{r.replicate}" == label))
+    return TuneResult(tuple(results), chosen, s.limits, ev, ev_def, reps, paired(ev, ev_def),
+                      label, gains)
 
 
 __all__ = ["CONSTRAINT_NAMES", "DEFAULT_BANDWIDTH", "OBJECTIVES", "SEARCH_SPACES", "SPREAD",
            "Constraints", "Evaluation", "Limits", "Setup", "StudyResult", "TuneResult",
            "best_gains", "choose", "draws", "evaluate", "gains_from_params", "holdout_seed",
-           "objective_window", "paired", "search_space", "setup", "study_result",
+           "kept", "objective_window", "ranked", "paired", "search_space", "setup", "study_result",
            "toml_snippet", "trials_frame", "tune", "tune_seeds", "tune_study"]
