@@ -111,6 +111,30 @@ def test_every_file_comments_its_choices() -> None:
         tomllib.loads(text)
 
 
+def test_every_scenario_states_and_justifies_its_score_window() -> None:
+    # a window after the transient, or (paper/constant: the claim is about the transient) the
+    # whole run said so in the file; each with a comment right above the table
+    for sid in scenarios.SCENARIOS:
+        sc = scenarios.get(sid)
+        text = (DATA / f"{sid}.toml").read_text()
+        if sc.metrics_window is None:
+            assert "Scored over the whole run" in text, sid
+            continue
+        assert sc.metrics_window[0] > 0.0, sid
+        above = text.split("[metrics]")[0].rstrip().splitlines()[-1]
+        assert above.startswith("# "), sid   # the justification, just above the table
+    # every physical scenario starts its peak bound after the catch-up, and says why above it
+    for sid in [s for s in scenarios.SCENARIOS if s.startswith("physical/")]:
+        sc = scenarios.get(sid)
+        if sid == "physical/mismatch@1":
+            continue   # predates the [tuning] table: its bound starts at 0 (pass --peak-from)
+        assert 0.0 < sc.tuning_peak_from < sc.metrics_window[0], sid
+        assert "[tuning]" in (DATA / f"{sid}.toml").read_text(), sid
+    for sid in scenarios.PAPER:
+        sc = scenarios.get(sid)
+        assert not sc.tuning_actuator_limits and not sc.tuning_joint_limits, sid
+
+
 def test_run_kwargs_reach_simulate() -> None:
     sc = scenarios.get("physical/noise@1").with_duration(0.01)
     res = sc.simulate("pid")
@@ -181,6 +205,9 @@ BROKEN = [
      "greater than or equal to 0"),
     (GOOD + "[noise]\nq_std = [inf, 0.0, 0.0]\n", "noise.q_std[0]", "must be finite"),
     (GOOD + "[metrics]\nwindow = [0.05, 0.5]\n", "metrics.window", "<= duration"),
+    (GOOD + "[tuning]\npeak_from = 0.1\n", "tuning.peak_from", "must be < duration"),
+    (GOOD + "[tuning]\npeak_from = -0.1\n", "tuning.peak_from", "greater than or equal to 0"),
+    (GOOD + "[tuning]\nactuator_limits = 1\n", "tuning.actuator_limits", "valid boolean"),
     (GOOD.replace("duration = 0.1", "duration = 0.1\nsaturation = 'yes'"), "saturation",
      "'arm'"),
     (GOOD.replace("duration = 0.1", "duration = 0.1\ncontrollers = ['smc', 'magic']"),

@@ -7,8 +7,11 @@ Both ``reproduce`` and ``run`` write into ``--out`` (default ``cyltrack-out``)::
     margins.csv               each law's robustness condition per joint on each run
                               (cyltrack.margins): what the law brings, what the run needed
     claims.md, claims.csv     each claim of the paper per joint, judged on paired samples of the
-                              scenario's uncertainty (report.tables.CLAIM_COLUMNS), divergence
-                              rates, and the robustness conditions that did not hold
+                              scenario's uncertainty (report.tables.CLAIM_COLUMNS) with the
+                              defaults and with the tuned gains shipped for the scenario
+                              (cyltrack.sweep.benchmark.shipped_gains; claims.csv's gains
+                              column), divergence rates, and the robustness conditions that did
+                              not hold
     figures/<slug>_response.png, _error.png, _torque.png, _network_<controller>.png
     audit/                    audit.csv, audit.md, audit_printed_model.png, audit_printed_laws.png
     report.html               all of it on one self-contained page (interactive, opens offline)
@@ -94,24 +97,73 @@ def simulate_all(scs: list[Scenario], ctrls: list[str] | None) -> Runs:
     return runs
 
 
-def simulate_paired(runs: Runs, samples: int, seed: int) -> dict[str, tuple[Scenario, Any]]:
+def simulate_paired(runs: Runs, samples: int, seed: int,
+                    tuned: dict[str, dict[str, dict[str, Any]]] | None = None,
+                    ) -> dict[str, tuple[Scenario, Any]]:
     """Every scenario of ``runs`` with its controllers on ``samples`` paired draws of its
-    uncertainty (:mod:`cyltrack.sweep.paired`): scenario id → (scenario, per-draw metrics)."""
+    uncertainty (:mod:`cyltrack.sweep.paired`): scenario id → (scenario, per-draw metrics).
+    With ``tuned`` (scenario id → law → gains, :func:`tuned_sets`), only those scenarios and
+    laws, each with its tuned gains, on the same draws."""
     from cyltrack.sweep import paired
 
     out: dict[str, tuple[Scenario, Any]] = {}
     columns = (TextColumn("{task.description:<40}"), BarColumn(), MofNCompleteColumn(),
                TimeElapsedColumn())
+    what = "paired samples" if tuned is None else "paired samples, tuned gains"
+    todo = [(sc_id, sc, list(results) if tuned is None else list(tuned[sc_id]))
+            for sc_id, (sc, results) in runs.items() if tuned is None or sc_id in tuned]
     with Progress(*columns, console=console, transient=False) as progress:
-        task = progress.add_task("paired samples", total=len(runs))
-        for sc_id, (sc, results) in runs.items():
-            progress.update(task, description=f"{sc_id} · {samples} paired samples")
-            batches = paired.paired_runs(sc, list(results), samples, seed=seed,
-                                         gains={k: v for k, v in sc.gains.items()
-                                                if k in results})
+        task = progress.add_task(what, total=len(todo))
+        for sc_id, sc, names in todo:
+            progress.update(task, description=f"{sc_id} · {samples} {what}")
+            gains = {k: v for k, v in sc.gains.items() if k in names}
+            if tuned is not None:
+                gains.update(tuned[sc_id])
+            batches = paired.paired_runs(sc, names, samples, seed=seed, gains=gains)
             out[sc_id] = (sc, paired.paired_metrics(sc, batches))
             progress.advance(task)
-        progress.update(task, description="paired samples")
+        progress.update(task, description=what)
+    return out
+
+
+def tuned_sets(runs: Runs) -> dict[str, dict[str, dict[str, Any]]]:
+    """Scenario id → law → the tuned gains shipped for that scenario
+    (:func:`cyltrack.sweep.benchmark.shipped_gains`), for the laws of ``runs`` that have one;
+    scenarios without any (your own files, the physical ones) are left out."""
+    from cyltrack import scenarios
+    from cyltrack.sweep.benchmark import shipped_gains
+
+    out = {}
+    for sc_id, (_, results) in runs.items():
+        if sc_id not in scenarios.SCENARIOS:
+            continue
+        sets = {k: v for k, v in shipped_gains(sc_id).items() if k in results}
+        if sets:
+            out[sc_id] = sets
+    return out
+
+
+def tuned_sections(runs: Runs) -> list[html.TunedSection]:
+    """The report's part on the shipped tuned gains of each scenario of ``runs``: the league
+    (held-out means with their intervals) and the Pareto fronts of the benchmark that kept
+    them."""
+    import pandas as pd
+
+    from cyltrack import scenarios
+    from cyltrack.report import figures, html
+    from cyltrack.sweep.benchmark import shipped_files
+
+    out = []
+    for sc_id in runs:
+        if sc_id not in scenarios.SCENARIOS:
+            continue
+        paths = shipped_files(sc_id)
+        if paths is None:
+            continue
+        toml, league, fronts = paths
+        head = [ln[2:] for ln in toml.read_text().splitlines() if ln.startswith("# ")][:4]
+        out.append(html.TunedSection(sc_id, " ".join(head), pd.read_csv(league),
+                                     figures.pareto_figure(sc_id, pd.read_csv(fronts))))
     return out
 
 
@@ -234,15 +286,20 @@ def write_outputs(runs: Runs, out: Path, *, controllers: list[str], command: str
     mdf = pd.concat(margin_frames, ignore_index=True)
     mdf.to_csv(out / "margins.csv", index=False)
     paired = simulate_paired(runs, samples, seed) if samples else {}
-    claims = tables.claims(paired, seed=seed)
+    tuned = tuned_sets(runs) if samples else {}
+    paired_t = simulate_paired(runs, samples, seed, tuned) if tuned else {}
+    claims = (tables.claims(paired, seed=seed)
+              + tables.claims(paired_t, seed=seed, gains=tables.TUNED))
     tables.claims_frame(claims).to_csv(out / "claims.csv", index=False)
-    (out / "claims.md").write_text(tables.claims_markdown(
-        claims, mdf, tables.divergence_frame(paired) if paired else None))
+    divs = (pd.concat([tables.divergence_frame(paired),
+                       tables.divergence_frame(paired_t, tables.TUNED)], ignore_index=True)
+            if paired else None)
+    (out / "claims.md").write_text(tables.claims_markdown(claims, mdf, divs))
     audit_df, audit_specs = write_audit(out / "audit") if audit else (None, [])
     html.write(out / "report.html", title="cyltrack: the ASMC-NN paper reproduced",
                version=cyltrack.__version__, command=command, controllers=controllers,
                claims=claims, sections=sections, metrics=df, audit_table=audit_df,
-               audit_figures=audit_specs, printing=printing)
+               audit_figures=audit_specs, printing=printing, tuned=tuned_sections(runs))
     return df, claims
 
 

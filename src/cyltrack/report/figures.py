@@ -61,6 +61,7 @@ class Panel:
     heatmap: Heatmap | None = None
     vlines: tuple[float, ...] = ()
     logy: bool = False
+    logx: bool = False
 
 
 @dataclass(frozen=True)
@@ -175,6 +176,27 @@ def audit_laws_figure(results: Mapping[str, Result]) -> FigureSpec:
 PNG_POINTS = 2400
 
 
+def pareto_figure(scenario_id: str, fronts: Any) -> FigureSpec:
+    """The Pareto fronts of a benchmark (:func:`cyltrack.sweep.benchmark.fronts`: each law's
+    non-dominated trials, objective against chattering and against energy, as fractions of the
+    bounds) as a step line per law; both axes logarithmic."""
+    panels = []
+    for axis, xlabel in (("chattering", "chattering / bound (max over joints and plants)"),
+                         ("energy", "energy / full-scale energy")):
+        g = fronts[fronts.axis == axis]
+        lines = []
+        for name, h in g.groupby("controller", sort=False):
+            x, y = h.x.to_numpy(dtype=float), h.y.to_numpy(dtype=float)
+            # a step line through the front (post: each point holds until the next)
+            xs = np.repeat(x, 2)[1:]
+            ys = np.repeat(y, 2)[:-1]
+            lines.append(Line(xs, ys, str(name)))
+        panels.append(Panel(f"objective against {axis}", xlabel, "tip RMSE on the tuning "
+                            "plants [m]", tuple(lines), logy=True, logx=True))
+    return FigureSpec(f"{slug(scenario_id)}_pareto", f"{scenario_id}: non-dominated trials per "
+                      "law (cyltrack benchmark)", tuple(panels), ncols=2)
+
+
 def envelope(x: FloatArray, y: FloatArray, max_points: int) -> tuple[FloatArray, FloatArray]:
     """At most ``max_points`` samples of the line (x, y) that draw as it does: the samples are
     cut into ``max_points // 4`` runs of equal length and each keeps its first, last, smallest
@@ -216,6 +238,8 @@ def to_matplotlib(spec: FigureSpec) -> Figure:
             ax.axvline(xv, color="r", lw=0.6)
         if panel.logy:
             ax.set_yscale("log")
+        if panel.logx:
+            ax.set_xscale("log")
         ax.set(title=panel.title, xlabel=panel.xlabel, ylabel=panel.ylabel)
         ax.grid(alpha=0.3)
         if len(panel.lines) > 1:

@@ -36,6 +36,22 @@ class Section:
 
 
 @dataclass(frozen=True)
+class TunedSection:
+    """The tuned gains shipped for a scenario: where they come from (``provenance``), the
+    benchmark's league (held-out means, ratios with their intervals) and its Pareto fronts."""
+
+    id: str
+    provenance: str
+    league: pd.DataFrame
+    fronts: FigureSpec
+
+
+#: the league's columns the page shows
+LEAGUE_COLUMNS = ("controller", "kept", "heldout_mean", "ratio", "ci_low", "ci_high", "verdict",
+                  "diverged", "within_bounds", "defaults_mean", "defaults_better")
+
+
+@dataclass(frozen=True)
 class PrintSection:
     """The demo print's part of the page: a table and images (PNG, GIF) embedded as data."""
 
@@ -81,16 +97,21 @@ nav a { margin-right: 1em; } code { background: #f5f5f5; }
 <h1>{{ title }}</h1>
 <p>cyltrack {{ version }} · {{ command }} · controllers: {{ controllers|join(", ") }}</p>
 <nav><a href="#claims">claims</a>{% for s in sections %}<a href="#{{ s.anchor }}">{{ s.id }}</a>
-{% endfor %}{% if printing %}<a href="#print">print</a>{% endif %}<a href="#metrics">metrics</a>
+{% endfor %}{% if tuned %}<a href="#tuned">tuned gains</a>{% endif %}
+{% if printing %}<a href="#print">print</a>{% endif %}<a href="#metrics">metrics</a>
 {% if audit_table %}<a href="#audit">audit</a>{% endif %}
 </nav>
 <section id="claims">
 <h2>The paper's claims beside what was measured</h2>
 {% if claims %}
-<table class="claims" id="claims-table"><thead><tr><th>claim</th><th>measured</th>
-<th>verdict</th></tr></thead><tbody>
-{% for c in claims %}<tr><td>{{ c.claim }}</td><td>{{ c.measured }}</td><td>{{ c.verdict }}</td>
-</tr>
+<p>Each claim judged with the laws' defaults and with the tuned gains shipped for the scenario
+(see <a href="#tuned">tuned gains</a>); <em>ratio</em> with its 95 % interval (BCa bootstrap;
+Clopper–Pearson for a rate).</p>
+<table class="claims" id="claims-table"><thead><tr><th>claim</th><th>gains</th>
+<th>ratio [95 % CI]</th><th>measured</th><th>verdict</th></tr></thead><tbody>
+{% for c in claims %}<tr data-gains="{{ c.gains }}"><td>{{ c.claim }}</td><td>{{ c.gains }}</td>
+<td>{{ "%.3g"|format(c.ratio) }} [{{ "%.3g"|format(c.ci_low) }}, {{ "%.3g"|format(c.ci_high) }}]
+</td><td>{{ c.measured }}</td><td>{{ c.verdict }}</td></tr>
 {% endfor %}</tbody></table>
 {% else %}<p>No claim of the paper concerns these scenarios and controllers.</p>{% endif %}
 </section>
@@ -109,6 +130,20 @@ law's convergence guarantee does not cover this run.</p>
 {{ s.margins }}{% endif %}
 </section>
 {% endfor %}
+{% if tuned %}
+<section id="tuned">
+<h2>The tuned gains</h2>
+<p>Each law's gains kept by <code>cyltrack benchmark</code> on the scenario and shipped with
+cyltrack (<code>cyltrack.sweep.benchmark.shipped_gains</code>): held-out means with the paired
+ratio to the league's reference and its 95 % BCa interval, and each law's non-dominated trials
+(objective against chattering and against energy).</p>
+{% for t in tuned %}<h3>{{ t.id }}</h3>
+<p>{{ t.provenance }}</p>
+{{ t.league }}
+<div class="figure" data-name="{{ t.name }}">{{ t.div }}</div>
+{% endfor %}
+</section>
+{% endif %}
 {% if printing %}
 <section id="print">
 <h2>Printing with the arm: {{ printing.source }}</h2>
@@ -147,7 +182,8 @@ def render(*, title: str, version: str, command: str, controllers: Sequence[str]
            claims: Sequence[Claim], sections: Sequence[Section], metrics: pd.DataFrame,
            audit_table: pd.DataFrame | None = None,
            audit_figures: Sequence[FigureSpec] = (),
-           printing: PrintSection | None = None) -> str:
+           printing: PrintSection | None = None,
+           tuned: Sequence[TunedSection] = ()) -> str:
     """The page as a string."""
     env = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
     tpl = env.from_string(TEMPLATE)
@@ -169,6 +205,11 @@ def render(*, title: str, version: str, command: str, controllers: Sequence[str]
         metrics_table=markup(_table(metrics, "metrics-table")),
         audit_table=None if audit_table is None else markup(_table(audit_table, "audit-table")),
         audit_figures=[{"name": f.name, "div": markup(to_div(f))} for f in audit_figures],
+        tuned=[{"id": t.id, "provenance": t.provenance, "name": t.fronts.name,
+                "league": markup(_table(t.league[[c for c in LEAGUE_COLUMNS
+                                                  if c in t.league.columns]],
+                                        f"league-{k + 1}")),
+                "div": markup(to_div(t.fronts))} for k, t in enumerate(tuned)],
         printing=None if printing is None else {
             "source": printing.source, "description": printing.description,
             "table": markup(_table(printing.table, "print-table")),

@@ -63,7 +63,8 @@ def to_plotly(spec: FigureSpec, max_points: int = MAX_POINTS) -> go.Figure:
                               row=row, col=col)
         for xv in panel.vlines:
             fig.add_vline(x=xv, line={"color": "red", "width": 0.8}, row=row, col=col)
-        fig.update_xaxes(title_text=panel.xlabel, row=row, col=col)
+        fig.update_xaxes(title_text=panel.xlabel, row=row, col=col,
+                         type="log" if panel.logx else "linear")
         fig.update_yaxes(title_text=panel.ylabel, row=row, col=col,
                          type="log" if panel.logy else "linear")
     fig.update_layout(title={"text": spec.title}, height=330 * spec.nrows + 90,

@@ -59,7 +59,8 @@ def markdown(df: pd.DataFrame, columns: Sequence[str] = MD_COLUMNS) -> str:
 class Claim:
     """One claim on one joint, judged on paired samples (:data:`CLAIM_COLUMNS`), with what
     stands beside the error figure (``beside``: chattering, peak τ and saturation fraction of
-    each controller, means over the samples) and each controller's divergences (k of n)."""
+    each controller, means over the samples), each controller's divergences (k of n), and the
+    gain set both laws ran with (``gains``: :data:`DEFAULTS` or :data:`TUNED`)."""
 
     claim: str
     scenario: str
@@ -77,6 +78,7 @@ class Claim:
     beside: str = ""
     diverged_a: tuple[int, int] = (0, 0)
     diverged_b: tuple[int, int] = (0, 0)
+    gains: str = "defaults"
 
     @property
     def measured(self) -> str:
@@ -92,9 +94,12 @@ class Claim:
                 + (f"; {self.beside}" if self.beside else ""))
 
 
+#: the gain sets a claim is judged with: the laws' defaults (with the scenario's overrides), and
+#: the tuned gains shipped with cyltrack (cyltrack.sweep.benchmark.shipped_gains)
+DEFAULTS, TUNED = "defaults", "tuned"
 #: the columns of claims.csv
-CLAIM_COLUMNS = ("claim", "scenario", "controller_a", "controller_b", "metric", "window", "n",
-                 "estimate_a", "estimate_b", "ratio", "ci_low", "ci_high", "verdict")
+CLAIM_COLUMNS = ("claim", "gains", "scenario", "controller_a", "controller_b", "metric",
+                 "window", "n", "estimate_a", "estimate_b", "ratio", "ci_low", "ci_high", "verdict")
 JOINTS = ("θ1", "q2", "q3")
 #: the claims comparing ASMC-NN with another law on RMSE in the score window
 _RMSE_CLAIMS = (("paper/sinusoid@1", "lower tracking error"),
@@ -125,10 +130,11 @@ def _beside(a: pd.DataFrame, b: pd.DataFrame, names: tuple[str, str]) -> str:
     return f"{names[0]} vs {names[1]}: " + ", ".join(parts)
 
 
-def claims(paired: Mapping[str, tuple[Any, pd.DataFrame]], *, seed: int = 0) -> list[Claim]:
+def claims(paired: Mapping[str, tuple[Any, pd.DataFrame]], *, seed: int = 0,
+           gains: str = DEFAULTS) -> list[Claim]:
     """Each claim of the paper that the scenarios and controllers of ``paired`` can test, per
     joint, judged on paired samples (scenario id → (scenario, :func:`cyltrack.sweep.paired.
-    paired_metrics` frame)):
+    paired_metrics` frame)), the laws having run with the gain set ``gains`` (its label):
 
     * paper/constant: ASMC-NN settles to the 2 % band within 0.5 s with no overshoot (below
       1e-3 %). ``ratio`` is the fraction of samples that do, with its Clopper–Pearson interval,
@@ -156,7 +162,7 @@ def claims(paired: Mapping[str, tuple[Any, pd.DataFrame]], *, seed: int = 0) -> 
                 f"paper/constant@1: ASMC-NN settles within 0.5 s, no overshoot, on {JOINTS[j-1]}",
                 "paper/constant@1", "asmc-nn", "", "settled", _window_text(sc), n, worst, 0.5,
                 k / n, lo, hi, stats.HOLDS if k == n else stats.DOES_NOT_HOLD,
-                diverged_a=(int(a.diverged.sum()), n)))
+                diverged_a=(int(a.diverged.sum()), n), gains=gains))
     for sc_id, what in _RMSE_CLAIMS:
         if sc_id not in paired:
             continue
@@ -176,7 +182,8 @@ def claims(paired: Mapping[str, tuple[Any, pd.DataFrame]], *, seed: int = 0) -> 
                     out.append(Claim(text, sc_id, "asmc-nn", other, "rmse", _window_text(sc),
                                      int(keep.sum()), float("nan"), float("nan"), float("nan"),
                                      float("nan"), float("nan"), "too few runs that did not "
-                                     "diverge", diverged_a=div_a, diverged_b=div_b))
+                                     "diverge", diverged_a=div_a, diverged_b=div_b,
+                                     gains=gains))
                     continue
                 r = stats.paired_ratio(a.rmse.to_numpy()[keep], b.rmse.to_numpy()[keep],
                                        seed=seed)
@@ -184,7 +191,7 @@ def claims(paired: Mapping[str, tuple[Any, pd.DataFrame]], *, seed: int = 0) -> 
                                  r.estimate_a, r.estimate_b, r.ratio, r.ci_low, r.ci_high,
                                  stats.verdict(r, sc.metrics_resolution[j - 1]),
                                  _beside(a[keep], b[keep], ("ASMC-NN", other.upper())),
-                                 div_a, div_b))
+                                 div_a, div_b, gains))
     return out
 
 
@@ -194,9 +201,10 @@ def claims_frame(items: Sequence[Claim]) -> pd.DataFrame:
                         columns=list(CLAIM_COLUMNS))
 
 
-def divergence_frame(paired: Mapping[str, tuple[Any, pd.DataFrame]]) -> pd.DataFrame:
-    """Per scenario × controller: n, diverged and the divergence rate's Clopper–Pearson 95 %
-    interval."""
+def divergence_frame(paired: Mapping[str, tuple[Any, pd.DataFrame]],
+                     gains: str = DEFAULTS) -> pd.DataFrame:
+    """Per scenario × controller: the gain set, n, diverged and the divergence rate's
+    Clopper–Pearson 95 % interval."""
     from cyltrack import stats
 
     recs = []
@@ -204,37 +212,56 @@ def divergence_frame(paired: Mapping[str, tuple[Any, pd.DataFrame]]) -> pd.DataF
         for ctrl, g in pm[pm.joint == 1].groupby("controller", sort=False):
             n, k = len(g), int(g.diverged.sum())
             lo, hi = stats.clopper_pearson(k, n)
-            recs.append({"scenario": sc_id, "controller": ctrl, "n": n, "diverged": k,
-                         "rate": k / n, "ci_low": lo, "ci_high": hi})
-    return pd.DataFrame(recs, columns=["scenario", "controller", "n", "diverged", "rate",
-                                       "ci_low", "ci_high"])
+            recs.append({"scenario": sc_id, "controller": ctrl, "gains": gains, "n": n,
+                         "diverged": k, "rate": k / n, "ci_low": lo, "ci_high": hi})
+    return pd.DataFrame(recs, columns=["scenario", "controller", "gains", "n", "diverged",
+                                       "rate", "ci_low", "ci_high"])
+
+
+#: what each gain set's table in claims.md says of it
+GAIN_SETS = {
+    DEFAULTS: "With the defaults: each law's defaults of `cyltrack.control` (see each law's "
+              "docstring) with the scenario's overrides.",
+    TUNED: "With the tuned gains: each law's gains kept by `cyltrack benchmark` on the "
+           "scenario and shipped with cyltrack (`cyltrack/data/gains/`, "
+           "`cyltrack.sweep.benchmark.shipped_gains`; each file states its budget and "
+           "constraints), the same set on every draw; a law without a shipped set runs its "
+           "defaults."}
 
 
 def claims_markdown(items: Sequence[Claim], margins: pd.DataFrame | None = None,
                     divergences: pd.DataFrame | None = None) -> str:
-    """claims.md: the claims table (from paired samples), the divergence rates, then (given
-    ``margins``, a :func:`cyltrack.margins.frame` with a scenario column) every robustness
-    condition that did not hold, so a verdict is not read as covered by a guarantee it is not."""
+    """claims.md: a claims table (from paired samples) per gain set (:data:`GAIN_SETS`), the
+    divergence rates, then (given ``margins``, a :func:`cyltrack.margins.frame` with a scenario
+    column) every robustness condition that did not hold, so a verdict is not read as covered
+    by a guarantee it is not."""
     out = ["# The paper's claims beside what was measured", "",
-           "Consistent plant, corrected laws, the defaults of `cyltrack.control` (see each "
-           "law's docstring). Each claim is judged per joint on n paired samples of the "
-           "scenario's uncertainty (its `[vary]` table: every controller on the same draws), "
-           "scored in the scenario's window; `ratio` is the other law's mean RMSE over "
+           "Consistent plant, corrected laws. Each claim is judged per joint on n paired "
+           "samples of the scenario's uncertainty (its `[vary]` table: every controller on the "
+           "same draws), scored in the scenario's window, once with the defaults and once with "
+           "the tuned gains; `ratio` is the other law's mean RMSE over "
            "ASMC-NN's (> 1: ASMC-NN lower) with a 95 % bootstrap interval; *below resolution* "
            "means both errors, or their difference, lie under the arm's encoder resolution. "
-           "Also in `claims.csv`.", ""]
+           "Also in `claims.csv` (its `gains` column says which set).", ""]
     if not items:
         out.append("No claim of the paper concerns these scenarios and controllers (the claims "
                    "are about ASMC-NN on the paper/* scenarios).")
-    else:
-        out += ["| claim | window | n | measured | verdict |", "|---|---|---|---|---|"]
+    for label, text in GAIN_SETS.items():
+        these = [c for c in items if c.gains == label]
+        if not these:
+            continue
+        out += [f"## {text.split(':')[0]}", "", text, "",
+                "| claim | window | n | measured | verdict |", "|---|---|---|---|---|"]
         out += [f"| {c.claim} | {c.window} | {c.n} | {c.measured} | {c.verdict} |"
-                for c in items]
+                for c in these]
+        out.append("")
     if divergences is not None and len(divergences):
-        out += ["", "## Divergences", "", "| scenario | controller | diverged | rate (95 % CI) |",
-                "|---|---|---|---|"]
-        out += [f"| {r.scenario} | {r.controller} | {r.diverged} of {r.n} | {r.rate:.3g} "
-                f"[{r.ci_low:.3g}, {r.ci_high:.3g}] |" for r in divergences.itertuples()]
+        out += ["", "## Divergences", "",
+                "| scenario | controller | gains | diverged | rate (95 % CI) |",
+                "|---|---|---|---|---|"]
+        out += [f"| {r.scenario} | {r.controller} | {r.gains} | {r.diverged} of {r.n} | "
+                f"{r.rate:.3g} [{r.ci_low:.3g}, {r.ci_high:.3g}] |"
+                for r in divergences.itertuples()]
     if margins is not None:
         out += ["", "## Robustness conditions", "",
                 "Each sliding-mode law's stated condition per joint (`margins.csv`, "

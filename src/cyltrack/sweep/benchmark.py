@@ -40,7 +40,8 @@ Files under ``out``: ``benchmark.json`` (the settings; a run with other settings
 ``out`` is refused), ``studies/<law>/r<k>.db`` (SQLite Optuna studies: an interrupted run
 resumes inside a study) and ``r<k>.json`` (a finished study's result), ``eval/<law>/<label>
 @<dt>-d<delay>.parquet`` (per-rollout held-out evaluations), then ``league.csv``/``.md``,
-``robustness.csv``/``.md``, ``trials.csv`` (every trial of every study), ``gains.toml`` (the
+``robustness.csv``/``.md``, ``trials.csv`` (every trial of every study), ``fronts.csv`` (each
+law's non-dominated trials, :func:`fronts`), ``gains.toml`` (the
 kept gains as ``[gains.<law>]`` tables with their provenance as comments: paste them into a
 scenario file, or :func:`load_gains`; :func:`shipped_gains` reads the ones shipped with
 cyltrack) and ``figures/pareto_chattering.png``,
@@ -236,21 +237,31 @@ def _gain_tables(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
             for name, table in data.get("gains", {}).items()}
 
 
+#: where the shipped tuned gains live, in the package: <id, / as _>.toml, .league.csv, .fronts.csv
+SHIPPED = ("data", "gains")
+
+
+def shipped_files(scenario: str) -> tuple[Path, Path, Path] | None:
+    """The shipped ``gains.toml``, ``league.csv`` and ``fronts.csv`` of ``cyltrack benchmark``
+    on a shipped scenario (an id; without ``@version`` the highest), or None if none are
+    shipped."""
+    from importlib.resources import files
+
+    from cyltrack import scenarios
+
+    base = Path(str(files("cyltrack").joinpath(*SHIPPED)))
+    stem = slug(scenarios.get(scenario).id)
+    paths = tuple(base / f"{stem}{ext}" for ext in (".toml", ".league.csv", ".fronts.csv"))
+    return (paths[0], paths[1], paths[2]) if all(p.is_file() for p in paths) else None
+
+
 def shipped_gains(scenario: str) -> dict[str, dict[str, Any]]:
     """The gains ``cyltrack benchmark`` kept on a shipped scenario and shipped with cyltrack
     (``cyltrack/data/gains/<id, / as _>.toml``, its provenance in the file's comments), as
     :func:`load_gains` reads them: ``control.make(name, **shipped_gains(id)[name])``. An id
     without ``@version`` is the highest shipped version; {} where none are shipped."""
-    from importlib.resources import files
-
-    from cyltrack import scenarios
-
-    sid = scenarios.get(scenario).id
-    path = files("cyltrack") / "data" / "gains" / f"{slug(sid)}.toml"
-    if not path.is_file():
-        return {}
-    with path.open("rb") as fh:
-        return _gain_tables(tomllib.load(fh))
+    paths = shipped_files(scenario)
+    return {} if paths is None else load_gains(paths[0])
 
 
 # -- the result -----------------------------------------------------------------------------------
@@ -344,8 +355,8 @@ def _league(names: Sequence[str], chosen: Mapping[str, tuning.StudyResult],
                 "no pairs" if r is None else verdict(r, resolution)),
             "diverged": f"{k_div}/{N}", "diverged_ci": _ci(k_div, N),
             "within_bounds": f"{k_ok}/{N}", "within_bounds_ci": _ci(k_ok, N),
-            "peak_ratio": _worst(ev.peak, limits.tau_max, ok),
-            "tv_ratio": _worst(ev.chattering, limits.tv_max, ok),
+            "peak_ratio": _worst(ev.peak, limits.tau_ref or limits.tau_max, ok),
+            "tv_ratio": _worst(ev.chattering, limits.tv_ref or limits.tv_max, ok),
             **{f"rmse_{j + 1}": float(np.mean(ev.error[ok, j])) if ok.any() else math.nan
                for j in range(3)},
             "replicates_min": float(np.nanmin(reps)) if np.isfinite(reps).any() else math.nan,
@@ -396,8 +407,8 @@ def _robustness(names: Sequence[str], labels: Mapping[str, str],
                                                      else "no pairs"),
                 "diverged": f"{int(ev.diverged.sum())}/{N}",
                 "within_bounds": f"{int(ev.rollout_feasible(limits).sum())}/{N}",
-                "peak_ratio": _worst(ev.peak, limits.tau_max, ok),
-                "tv_ratio": _worst(ev.chattering, limits.tv_max, ok)})
+                "peak_ratio": _worst(ev.peak, limits.tau_ref or limits.tau_max, ok),
+                "tv_ratio": _worst(ev.chattering, limits.tv_ref or limits.tv_max, ok)})
     return pd.DataFrame(rows)
 
 
@@ -467,6 +478,28 @@ def _pareto(points: np.ndarray) -> np.ndarray:
     return np.asarray(keep, dtype=int)
 
 
+#: the Pareto axes: (fronts' axis name, trials' column)
+FRONT_AXES = (("chattering", "tv_ratio"), ("energy", "energy"))
+
+
+def fronts(trials: pd.DataFrame) -> pd.DataFrame:
+    """Each law's non-dominated trials (tuning plants, all replicates, no rollout diverged), for
+    each of :data:`FRONT_AXES`: rows ``controller, axis, x, y`` (x the chattering or energy
+    fraction, y the objective), sorted by x (``fronts.csv``)."""
+    import pandas as pd
+
+    ok = trials[(trials["diverged"] == 0) & np.isfinite(trials["value"])
+                & np.isfinite(trials["tv_ratio"]) & np.isfinite(trials["energy"])]
+    rows = []
+    for axis, col in FRONT_AXES:
+        for n, g in ok.groupby("controller", sort=False):
+            pts = g[[col, "value"]].to_numpy(dtype=float)
+            pts = pts[(pts[:, 0] > 0) & (pts[:, 1] > 0)]
+            rows += [{"controller": n, "axis": axis, "x": x, "y": y}
+                     for x, y in (pts[_pareto(pts)] if pts.size else [])]
+    return pd.DataFrame(rows, columns=["controller", "axis", "x", "y"])
+
+
 def plot_fronts(trials: pd.DataFrame, chosen: Mapping[str, tuning.StudyResult], out: Path,
                 unit: str) -> list[Path]:
     """figures/pareto_chattering.png and pareto_energy.png: each law's non-dominated trials
@@ -484,7 +517,8 @@ def plot_fronts(trials: pd.DataFrame, chosen: Mapping[str, tuning.StudyResult], 
                 & np.isfinite(trials["tv_ratio"]) & np.isfinite(trials["energy"])]
     for col, fname, xlabel in (
             ("tv_ratio", "pareto_chattering.png",
-             "chattering / bound (max over joints and plants)"),
+             "chattering / bound (max over joints and plants; unbounded: the plant's "
+             "2π f_b τ_max)"),
             ("energy", "pareto_energy.png",
              "energy / full-scale energy, (1/3) Σⱼ ∫τⱼ² dt / (τ_max,j² T)")):
         fig, ax = plt.subplots(figsize=(7.5, 5.0), constrained_layout=True)
@@ -639,6 +673,7 @@ def benchmark(scenario: Any, *, controllers: Sequence[str] | None = None,
                       f"# {sc.id}: the kept gains at other control periods and delays\n\n"
                       + _markdown(rob, {"dt_ms": "g"}))
     trials.to_csv(out_dir / "trials.csv", index=False)
+    fronts(trials).to_csv(out_dir / "fronts.csv", index=False)
     _write_atomic(out_dir / "gains.toml", _gains_toml(sc, names, chosen, results, kept, gains,
                                                       manifest))
     if plots:
@@ -748,5 +783,5 @@ def _run_evals(tasks: Sequence[EvalTask], out: Path, executor: Any, s0: tuning.S
 
 
 __all__ = ["DEFAULT_BUDGET", "DELAY_GRID", "DT_GRID", "BenchmarkResult", "Budget", "EvalTask",
-           "StudyTask", "benchmark", "load_gains", "plot_fronts", "run_eval", "run_study",
-           "shipped_gains"]
+           "StudyTask", "benchmark", "fronts", "load_gains", "plot_fronts", "run_eval", "run_study",
+           "shipped_files", "shipped_gains"]

@@ -261,10 +261,15 @@ class Constraints:
                   else bool(getattr(scenario, "tuning_joint_limits", True)))
         t0 = (self.peak_from if self.peak_from is not None
               else float(getattr(scenario, "tuning_peak_from", 0.0)))
+        # the scales the summaries and plots divide by: the bound, or where there is none the
+        # plant's actuators (so a scenario without limits still has unit-free fronts)
+        tau_ref = np.where(np.isfinite(tau), tau, np.asarray(p.tau_max, dtype=float))
+        tv_ref = np.where(np.isfinite(tv), tv, 2.0 * math.pi * self.bandwidth * tau_ref)
         return Limits(tau_max=tuple(tau.tolist()), tv_max=tuple(tv.tolist()),
                       q_min=tuple(float(x) for x in p.q_min),
                       q_max=tuple(float(x) for x in p.q_max),
-                      divergence=self.divergence, joint_limits=joints, peak_from=float(t0))
+                      divergence=self.divergence, joint_limits=joints, peak_from=float(t0),
+                      tau_ref=tuple(tau_ref.tolist()), tv_ref=tuple(tv_ref.tolist()))
 
 
 @dataclass(frozen=True)
@@ -279,6 +284,9 @@ class Limits:
     joint_limits: bool = True
     #: s: the peak bound holds for t >= peak_from (module docstring)
     peak_from: float = 0.0
+    #: what the summaries' ratios divide by: the bounds, the plant's where a bound is inf
+    tau_ref: tuple[float, ...] | None = None
+    tv_ref: tuple[float, ...] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
@@ -370,16 +378,19 @@ class Evaluation:
         """Scalars for a trial's record and the Pareto plots: mean tip RMSE over the rollouts
         that did not diverge, the worst peak/τ_max and chattering/TV_max over plants and
         joints, and the mean energy as a fraction of full-scale torque held all run,
-        (1/3) Σⱼ Eⱼ / (τ_max,j² T)."""
+        (1/3) Σⱼ Eⱼ / (τ_max,j² T). Where a bound is inf, τ_max and TV_max are the plant's
+        (``limits.tau_ref``, ``tv_ref``)."""
         ok = ~self.diverged
         if not ok.any():
             return {"tip": math.nan, "value": math.nan, "peak_ratio": math.nan,
                     "tv_ratio": math.nan, "energy": math.nan, "diverged": len(self)}
-        full = (np.asarray(limits.tau_max) ** 2) * self.duration
+        tau_ref = np.asarray(limits.tau_ref if limits.tau_ref is not None else limits.tau_max)
+        tv_ref = np.asarray(limits.tv_ref if limits.tv_ref is not None else limits.tv_max)
+        full = (tau_ref ** 2) * self.duration
         with np.errstate(invalid="ignore", divide="ignore"):
             e_rel = np.where(np.isfinite(full), self.energy[ok] / full, 0.0).mean(axis=1)
-            peak = self.peak[ok] / np.asarray(limits.tau_max)
-            tv = self.chattering[ok] / np.asarray(limits.tv_max)
+            peak = self.peak[ok] / tau_ref
+            tv = self.chattering[ok] / tv_ref
         return {"tip": float(np.mean(self.tip[ok])), "value": float(np.mean(self.value[ok])),
                 "peak_ratio": float(np.max(peak)), "tv_ratio": float(np.max(tv)),
                 "energy": float(np.mean(e_rel)), "diverged": int(np.sum(self.diverged))}
