@@ -142,6 +142,25 @@ def test_no_returned_gain_set_breaks_a_bound_on_the_held_out_plants(tmp_path: Pa
     assert set(bm.load_gains(tmp_path / "gains.toml")) == set(res.gains)
 
 
+def test_fronts_are_the_non_dominated_trials_of_each_law() -> None:
+    rng = np.random.default_rng(5)
+    n = 200
+    trials = pd.DataFrame({"controller": np.repeat(["smc", "pid"], n // 2),
+                           "value": rng.lognormal(size=n), "tv_ratio": rng.lognormal(size=n),
+                           "energy": rng.lognormal(size=n), "diverged": rng.random(n) < 0.1})
+    fr = bm.fronts(trials)
+    for (law, axis), col in [((law, a), c) for law in ("smc", "pid")
+                             for a, c in bm.FRONT_AXES]:
+        g = trials[(trials.controller == law) & (trials.diverged == 0)]
+        pts = g[[col, "value"]].to_numpy()
+        # brute force: no other point is at least as good on both and better on one
+        keep = [p for p in pts if not any((q[0] <= p[0]) & (q[1] <= p[1]) & (
+            (q[0] < p[0]) | (q[1] < p[1])) for q in pts)]
+        got = fr[(fr.controller == law) & (fr.axis == axis)][["x", "y"]].to_numpy()
+        np.testing.assert_array_equal(got, np.array(sorted(map(tuple, keep))))
+        assert np.all(np.diff(got[:, 0]) > 0) and np.all(np.diff(got[:, 1]) < 0)
+
+
 def test_benchmark_on_dask_equals_the_local_run(tmp_path: Path) -> None:
     from distributed import Client, LocalCluster
 

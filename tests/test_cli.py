@@ -158,12 +158,18 @@ def test_reproduce_subset_with_audit(tmp_path: Path) -> None:
     assert "paper/constant@1: ASMC-NN settles within 0.5 s, no overshoot, on q2" in claims
     assert "paper/disturbance@1: ASMC-NN lower error under the joint-3 disturbance than SMC " \
            "on q3" in claims
-    # judged on 30 paired samples (the default), one row per claim and joint
+    # judged on 30 paired samples (the default), one row per claim and joint, with the
+    # defaults and with the tuned gains shipped for both scenarios
     cc = pd.read_csv(out / "claims.csv")
-    assert list(cc.columns) == ["claim", "scenario", "controller_a", "controller_b", "metric",
-                                "window", "n", "estimate_a", "estimate_b", "ratio", "ci_low",
-                                "ci_high", "verdict"]
-    assert len(cc) == 3 + 3 and (cc.n == 30).all()
+    assert list(cc.columns) == ["claim", "gains", "scenario", "controller_a", "controller_b",
+                                "metric", "window", "n", "estimate_a", "estimate_b", "ratio",
+                                "ci_low", "ci_high", "verdict"]
+    assert len(cc) == 2 * (3 + 3) and (cc.n == 30).all()
+    assert (cc.gains.value_counts() == 6).all() and set(cc.gains) == {"defaults", "tuned"}
+    assert "## With the defaults" in claims and "## With the tuned gains" in claims
+    # the tuned rows ran the shipped gains: another result than the defaults on the same draws
+    by = cc.set_index(["gains", "claim"]).ratio
+    assert any(by["tuned"][c] != by["defaults"][c] for c in by["defaults"].index)
     assert set(cc.verdict) <= {"holds", "does not hold", "no significant difference",
                                "below resolution"}
     rmse = cc[cc.metric == "rmse"]

@@ -190,6 +190,32 @@ def test_diverged_pairs_are_left_out_and_counted() -> None:
     assert list(frame.columns) == list(tables.CLAIM_COLUMNS)
 
 
+def test_tuned_section_shows_the_league_and_the_pareto_fronts() -> None:
+    from cyltrack.report import figures, html
+
+    fronts = pd.DataFrame({"controller": ["smc", "smc", "pid", "smc", "pid"],
+                           "axis": ["chattering", "chattering", "chattering", "energy",
+                                    "energy"],
+                           "x": [0.1, 0.3, 0.2, 0.05, 0.5], "y": [0.02, 0.01, 0.03, 0.02,
+                                                                 0.03]})
+    spec = figures.pareto_figure("paper/sinusoid@1", fronts)
+    assert spec.name == "paper_sinusoid-v1_pareto" and len(spec.panels) == 2
+    smc = spec.panels[0].lines[0]
+    # a step line through (0.1, 0.02) and (0.3, 0.01): the first value holds until the next x
+    assert smc.label == "smc" and list(smc.x) == [0.1, 0.3, 0.3]
+    assert list(smc.y) == [0.02, 0.02, 0.01]
+    assert spec.panels[0].logx and spec.panels[0].logy
+    league = pd.DataFrame({"controller": ["smc"], "kept": ["r1"], "heldout_mean": [0.01],
+                           "ratio": [1.0], "ci_low": [float("nan")], "ci_high": [float("nan")],
+                           "verdict": ["reference"], "extra": [3]})
+    page = html.render(title="t", version="v", command="c", controllers=["smc"], claims=[],
+                       sections=[], metrics=_frame({"smc": 2.0}),
+                       tuned=[html.TunedSection("paper/sinusoid@1", "budget: …", league, spec)])
+    assert 'id="league-1"' in page and 'data-name="paper_sinusoid-v1_pareto"' in page
+    part = page.split('<section id="tuned">')[1].split("</section>")[0]
+    assert "extra" not in part and "budget: …" in part
+
+
 def test_markdown_table() -> None:
     df = _frame({"smc": 2.0})
     md = tables.markdown(df).splitlines()
@@ -222,7 +248,9 @@ def test_report_html_is_self_contained(report: Path) -> None:
     assert not re.search(r"<script[^>]+src=", text)      # no external script (no CDN)
     head = text.split("</head>")[0]
     assert "plotly.js v" in head and len(head) > 1_000_000   # plotly.js inlined in the page
-    assert text.count('class="figure"') == 4 + 2          # 4 scenario figures + 2 audit
+    # 4 scenario figures, the shipped tuned gains' Pareto fronts, 2 audit
+    assert text.count('class="figure"') == 4 + 1 + 2
+    assert 'data-gains="tuned"' in text and 'data-gains="defaults"' in text
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run "
@@ -243,11 +271,13 @@ def test_report_renders_in_chromium_without_console_errors(report: Path,
     names = [b.split('"', 1)[0] for b in blocks]
     assert names == ["paper_disturbance-v1_response", "paper_disturbance-v1_error",
                      "paper_disturbance-v1_torque", "paper_disturbance-v1_network_asmc-nn",
-                     "audit_printed_model", "audit_printed_laws"]
+                     "paper_disturbance-v1_pareto", "audit_printed_model",
+                     "audit_printed_laws"]
     for name, block in zip(names, blocks, strict=True):
         assert 'class="main-svg"' in block, name
         assert "scatterlayer" in block, name
-    for table_id in ("claims-table", "metrics-scenario-1", "metrics-table", "audit-table"):
+    for table_id in ("claims-table", "metrics-scenario-1", "league-1", "metrics-table",
+                     "audit-table"):
         assert f'id="{table_id}"' in dom, table_id
     metrics_table = dom.split('id="metrics-table"')[1].split("</table>")[0]
     assert metrics_table.count("<tr") == 1 + 2 * 3      # header + controllers × joints
