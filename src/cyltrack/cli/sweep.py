@@ -327,13 +327,15 @@ def benchmark(
             raise typer.Exit(130) from None
     unit = "m" if objective == "tip_rmse" else "SI"
     table = Table(title=f"{scenario}: {budget.describe()}; ratio = mean / mean({res.reference})")
-    for col in ("controller", f"held-out mean [{unit}]", "ratio [95 % CI]", "verdict",
+    for col in ("controller", "kept", f"held-out mean [{unit}]", "ratio [95 % CI]", "verdict",
                 "feasible", "diverged", "in bounds", "peak/τmax", "chatter/bound",
                 "studies' spread", "defaults", "dt/delay worst"):
         table.add_column(col, justify="right", no_wrap=True)
     for _, r in res.league.iterrows():
         ci = "" if r.controller == res.reference else f" [{r.ci_low:.3g}, {r.ci_high:.3g}]"
-        table.add_row(str(r.controller), f"{r.heldout_mean:.4g}", f"{r.ratio:.3g}{ci}",
+        table.add_row(str(r.controller),
+                      str(r.kept) if r.kept != "none" else "[red]none[/red]",
+                      f"{r.heldout_mean:.4g}", f"{r.ratio:.3g}{ci}",
                       str(r.verdict), "yes" if r.tuned_feasible else "[red]no[/red]",
                       str(r.diverged), str(r.within_bounds), f"{r.peak_ratio:.3g}",
                       f"{r.tv_ratio:.3g}", f"{r.replicates_min:.3g}…{r.replicates_max:.3g}",
@@ -349,6 +351,10 @@ def benchmark(
     infeasible = list(res.league.loc[~res.league.tuned_feasible, "controller"])
     if infeasible:
         console.print(f"[red]no feasible gain set found for:[/red] {', '.join(infeasible)}")
+    none = list(res.league.loc[res.league.kept == "none", "controller"])
+    if none:
+        console.print(f"[red]no gain set kept (none met every bound on the held-out plants) "
+                      f"for:[/red] {', '.join(none)}")
     console.print(f"wrote {out_dir}/league.csv, league.md, trials.csv, gains.toml"
                   + (", robustness.csv, robustness.md" if robustness else "")
                   + (", figures/" if plots else "")
