@@ -225,8 +225,8 @@ GAIN_SETS = {
     TUNED: "With the tuned gains: each law's gains kept by `cyltrack benchmark` on the "
            "scenario and shipped with cyltrack (`cyltrack/data/gains/`, "
            "`cyltrack.sweep.benchmark.shipped_gains`; each file states its budget and "
-           "constraints), the same set on every draw; a law without a shipped set runs its "
-           "defaults."}
+           "constraints), the same set on every draw; only the laws with a shipped set are run "
+           "with it."}
 
 
 def claims_markdown(items: Sequence[Claim], margins: pd.DataFrame | None = None,
