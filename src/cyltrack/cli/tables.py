@@ -87,9 +87,11 @@ def league_tables(title: str, league: pd.DataFrame, reference: str, unit: str
                   ) -> list[Table]:
     """``cyltrack benchmark``'s league, in two tables that share the controller column: the
     tracking verdict, then the constraints and robustness."""
-    track = _table(title, f"ratio = mean / mean({reference}), 95 % BCa interval; "
-                          "all columns: league.csv")
-    for col in ("controller", f"held-out [{unit}]", "ratio [95 % CI]", "verdict", "defaults"):
+    track = _table(title, f"kept: the gain set returned (a study's, the defaults, or none "
+                          f"that met every bound on the held-out plants); ratio = mean / "
+                          f"mean({reference}), 95 % BCa interval; all columns: league.csv")
+    for col in ("controller", "kept", f"held-out [{unit}]", "ratio [95 % CI]", "verdict",
+                "defaults"):
         track.add_column(col, justify="left" if col in ("controller", "verdict") else "right",
                          overflow="fold")
     cons = _table("constraints and robustness of the kept gains",
@@ -102,7 +104,8 @@ def league_tables(title: str, league: pd.DataFrame, reference: str, unit: str
     for _, r in league.iterrows():
         name = escape(str(r.controller))
         ci = "" if r.controller == reference else f" [{r.ci_low:.3g}, {r.ci_high:.3g}]"
-        track.add_row(name, _num(r.heldout_mean, 4), f"{r.ratio:.3g}{ci}", str(r.verdict),
+        kept = str(r.kept) if r.kept != "none" else "[red]none[/red]"
+        track.add_row(name, kept, _num(r.heldout_mean, 4), f"{r.ratio:.3g}{ci}", str(r.verdict),
                       _num(r.defaults_mean) + (" [yellow]better[/yellow]"
                                                if r.defaults_better else ""))
         worst = ("" if r.sampled_worst != r.sampled_worst else

@@ -95,6 +95,7 @@ def figure_dict(spec: FigureSpec, max_points: int = MAX_POINTS, *, encode: bool 
                     "yref": f"y{ax} domain", "line": {"color": "red", "width": 0.8}}
                    for xv in panel.vlines]
         layout[f"xaxis{ax}"]["title"] = {"text": panel.xlabel}
+        layout[f"xaxis{ax}"]["type"] = "log" if panel.logx else "linear"
         layout[f"yaxis{ax}"]["title"] = {"text": panel.ylabel}
         layout[f"yaxis{ax}"]["type"] = "log" if panel.logy else "linear"
     layout.update(title={"text": spec.title}, height=330 * spec.nrows + 90,
