@@ -41,8 +41,9 @@ def test_make_imports_only_the_law_it_is_asked_for() -> None:
     got = _run("import sys, cyltrack as ct; ct.control.make('smc'); "
                "print(sorted(m.rsplit('.', 1)[1] for m in sys.modules "
                "if m.startswith('cyltrack.control.')))")
-    # smc.py and what it builds on; none of the other nine laws
-    assert got == "['abi', 'base', 'sampled', 'sliding', 'smc']"
+    # smc.py and what it builds on; none of the other nine laws (the sampled-data check loads
+    # on the first run)
+    assert got == "['abi', 'base', 'sliding', 'smc']"
 
 
 def test_the_registry_and_the_classes_agree_by_name() -> None:
