@@ -36,7 +36,6 @@ from __future__ import annotations
 import inspect
 import json
 import math
-import numbers
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -82,26 +81,22 @@ N_JOINTS = 3
 def _per_joint(name: str, value: ArrayLike, *, lower: float | None = None,
                strict: bool = False) -> Triple:
     """A scalar (broadcast to every joint) or a 3-vector of finite numbers, optionally bounded."""
+    if np.ndim(value) == 0 and not isinstance(value, list | tuple):
+        return validation.triple(name, (validation.real(name, value),) * N_JOINTS, lower=lower,
+                                 strict=strict)
     try:
-        arr = np.asarray(value, dtype=np.float64)
+        arr = np.asarray(value)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name}: expected a real number or {N_JOINTS} real numbers, "
                          f"got {value!r}") from exc
-    if arr.ndim == 0:
-        arr = np.full(N_JOINTS, float(arr))
     if arr.shape != (N_JOINTS,):
         raise ValueError(f"{name}: expected a scalar or shape ({N_JOINTS},), got shape "
                          f"{arr.shape}")
     return validation.triple(name, arr, lower=lower, strict=strict)
 
 
-def _integer(name: str, value: Any, *, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"{name}: expected an integer, got {value!r}")
-    n = int(value)
-    if n < minimum:
-        raise ValueError(f"{name}: must be >= {minimum}, got {n}")
-    return n
+def _integer(name: str, value: Any, *, minimum: int, limit: str | None = None) -> int:
+    return validation.integer(name, value, minimum=minimum, limit=limit)
 
 
 def _times(name: str, value: ArrayLike, *, increasing: bool = False,
@@ -339,7 +334,7 @@ class Uncertain(Reference):
         seed = _integer("seed", seed, minimum=0)
         bandwidth = validation.positive("bandwidth", bandwidth)
         amp = _per_joint("amplitude", amplitude, lower=0.0)
-        n_harmonics = _integer("n_harmonics", n_harmonics, minimum=1)
+        n_harmonics = _integer("n_harmonics", n_harmonics, minimum=1, limit="harmonics")
         rng = np.random.default_rng(seed)
         # (0, B]: 1 − U with U ∈ [0, 1) never gives 0
         freqs = np.sort(bandwidth * (1.0 - rng.random((N_JOINTS, n_harmonics))), axis=1)

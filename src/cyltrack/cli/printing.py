@@ -40,7 +40,7 @@ import typer
 from rich.markup import escape
 
 from cyltrack import control
-from cyltrack.cli.app import DEFAULT_CONTROLLERS, app, console
+from cyltrack.cli.app import DEFAULT_CONTROLLERS, app, console, error, writable
 from cyltrack.metrics import METRIC_NAMES
 from cyltrack.model.arm import CylindricalArm
 from cyltrack.printing.contour import ContourError
@@ -171,8 +171,7 @@ def write_figures(job: PrintJob, tracked: dict[str, Tracked], out: Path, *, fram
 
 
 def _bad(msg: str) -> typer.Exit:
-    console.print(f"[red]error:[/red] {escape(msg)}", markup=True, highlight=False)
-    return typer.Exit(2)
+    return error(msg)
 
 
 def _numbers(name: str, spec: str | None, unit: str) -> tuple[float, float, float] | None:
@@ -270,6 +269,7 @@ def print_gcode(
             raise ValueError(f"rotation: must be finite, got {rotation}")
         rot = math.radians(rotation)
         placement = None if off is None else Placement(off, rot)
+        writable("out", out)
         t0 = time.perf_counter()
         job = prepare_job(file, layers=None if layers is None else parse_layers(layers),
                           moves=moves, window=None if window is None else parse_window(window),

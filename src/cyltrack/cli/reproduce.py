@@ -15,9 +15,10 @@ Both ``reproduce`` and ``run`` write into ``--out`` (default ``cyltrack-out``)::
 
 where ``<slug>`` is the id with ``/`` → ``_`` and ``@`` → ``-v`` (``paper_constant-v1``).
 
-Exit codes: 0 ok; 1 a run diverged (every output is still written); 2 bad input (unknown
-scenario or controller, an invalid scenario file: the message names the file, key and
-constraint, and nothing runs).
+Exit codes (:data:`cyltrack.cli.app.EXIT_CODES`): 0 ok; 1 a run diverged (every output is still
+written); 2 bad input (unknown scenario or controller, an invalid scenario file: the message
+names the file, key and constraint; an --out that cannot be written; nothing runs); 3 failed
+while running (one line says why); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -30,11 +31,12 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import typer
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 import cyltrack
 from cyltrack import control
-from cyltrack.cli.app import DEFAULT_CONTROLLERS, app, console
+from cyltrack.cli.app import DEFAULT_CONTROLLERS, app, console, error, writable
 from cyltrack.model.paper import PaperArm, paper_sinusoid
 from cyltrack.sim.result import Result
 from cyltrack.sim.simulate import simulate
@@ -57,8 +59,7 @@ Runs = dict[str, tuple["Scenario", dict[str, Result]]]
 
 
 def _bad(msg: str) -> typer.Exit:
-    console.print(f"[red]error:[/red] {msg}", highlight=False, soft_wrap=True)
-    return typer.Exit(2)
+    return error(msg)
 
 
 def _check_controllers(names: list[str]) -> None:
@@ -66,12 +67,17 @@ def _check_controllers(names: list[str]) -> None:
         control.resolve(c)  # cyltrack's, registered, an entry point or module:Class
 
 
-def _resolve(specs: list[str], duration: float | None) -> list[Scenario]:
+def _resolve(specs: list[str], duration: float | None,
+             ctrls: list[str] | None = None) -> list[Scenario]:
+    """The scenarios, each checked as a run with ``ctrls`` (else its own list, else the
+    defaults) would check it (``Scenario.check``): bad input is found before any work."""
     from cyltrack import scenarios
     out = []
     for s in specs:
         sc = scenarios.resolve(s)
-        out.append(sc.with_duration(duration) if duration is not None else sc)
+        sc = sc.with_duration(duration) if duration is not None else sc
+        sc.check(ctrls or list(sc.controllers or DEFAULT_CONTROLLERS))
+        out.append(sc)
     return out
 
 
@@ -86,7 +92,7 @@ def simulate_all(scs: list[Scenario], ctrls: list[str] | None) -> Runs:
     with Progress(*columns, console=console, transient=False) as progress:
         task = progress.add_task("simulating", total=len(jobs))
         for sc, name in jobs:
-            progress.update(task, description=f"{sc.id} · {name}")
+            progress.update(task, description=escape(f"{sc.id} · {name}"))
             res = sc.simulate(name)
             runs.setdefault(sc.id, (sc, {}))[1][name] = res
             progress.advance(task)
@@ -105,7 +111,7 @@ def simulate_paired(runs: Runs, samples: int, seed: int) -> dict[str, tuple[Scen
     with Progress(*columns, console=console, transient=False) as progress:
         task = progress.add_task("paired samples", total=len(runs))
         for sc_id, (sc, results) in runs.items():
-            progress.update(task, description=f"{sc_id} · {samples} paired samples")
+            progress.update(task, description=escape(f"{sc_id} · {samples} paired samples"))
             batches = paired.paired_runs(sc, list(results), samples, seed=seed,
                                          gains={k: v for k, v in sc.gains.items()
                                                 if k in results})
@@ -268,11 +274,11 @@ OUTPUTS = ("metrics.csv", "metrics.md", "metrics_whole.csv", "margins.csv", "cla
 def _finish(runs: Runs, out: Path, *, audit: bool, demo: bool = False,
             extra_divergence: bool = False) -> None:
     wrote = [*OUTPUTS, *(["audit/"] if audit else []), *(["print/"] if demo else [])]
-    console.print(f"wrote {out}/: {', '.join(wrote)}", highlight=False)
+    console.print(f"wrote {out}/: {', '.join(wrote)}", highlight=False, markup=False)
     div = _diverged(runs)
     if div or extra_divergence:
         for line in div:
-            console.print(f"[yellow]diverged:[/yellow] {line}", highlight=False)
+            console.print(f"[yellow]diverged:[/yellow] {escape(line)}", highlight=False)
         raise typer.Exit(1)
 
 
@@ -311,7 +317,8 @@ def reproduce(
     figures/, audit/, print/ (a G-code part tracked by each controller) and report.html
     into OUT.
 
-    Exit codes: 0 ok, 1 a run diverged (outputs still written), 2 bad input.
+    Exit codes: 0 ok, 1 a run diverged (outputs still written), 2 bad input, 3 failed while
+    running, 130 interrupted.
     """
     from cyltrack import scenarios
     from cyltrack.report import tables
@@ -319,11 +326,12 @@ def reproduce(
     ctrls = list(controller) if controller else list(DEFAULT_CONTROLLERS)
     try:
         _check_controllers(ctrls)
-        scs = _resolve(ids, duration)
+        scs = _resolve(ids, duration, ctrls)
     except ValueError as exc:
         raise _bad(str(exc)) from None
     if gcode is not None and not gcode.is_file():
         raise _bad(f"gcode: no such file {str(gcode)!r}")
+    writable("out", out)
     runs = simulate_all(scs, ctrls)
     printing, print_diverged = None, False
     if demo:
@@ -333,7 +341,7 @@ def reproduce(
             raise _bad(str(exc)) from None
     _, claims = write_outputs(runs, out, controllers=ctrls, command=_command(), audit=audit,
                               printing=printing, samples=samples, seed=seed)
-    console.print(tables.claims_markdown(claims), highlight=False)
+    console.print(tables.claims_markdown(claims), highlight=False, markup=False)
     if print_diverged:
         console.print("[yellow]diverged:[/yellow] a run of the demo print (see print/)")
     _finish(runs, out, audit=audit, demo=demo, extra_divergence=print_diverged)
@@ -358,22 +366,24 @@ def run(
 ) -> None:
     """Run one scenario with the given controllers; write the same files as reproduce.
 
-    Exit codes: 0 ok, 1 a run diverged (outputs still written), 2 bad input.
+    Exit codes: 0 ok, 1 a run diverged (outputs still written), 2 bad input, 3 failed while
+    running, 130 interrupted.
     """
     from cyltrack.report import tables
     try:
         if controller:
             _check_controllers(list(controller))
-        (sc,) = _resolve([scenario], duration)
+        (sc,) = _resolve([scenario], duration, list(controller) if controller else None)
     except ValueError as exc:
         raise _bad(str(exc)) from None
     ctrls = list(controller) if controller else list(sc.controllers or DEFAULT_CONTROLLERS)
+    writable("out", out)
     runs = simulate_all([sc], ctrls)
     df, _ = write_outputs(runs, out, controllers=ctrls, command=_command(), audit=audit,
                           samples=samples, seed=seed)
-    console.print(tables.markdown(df), highlight=False)
+    console.print(tables.markdown(df), highlight=False, markup=False)
     for line in network_lines(runs):
-        console.print(line, highlight=False, soft_wrap=True)
+        console.print(line, highlight=False, soft_wrap=True, markup=False)
     _finish(runs, out, audit=audit)
 
 
@@ -401,7 +411,7 @@ def list_scenarios(
     """List the shipped scenario ids, one per line.
 
     Exit codes: 0 ok, 2 a file given to --check is invalid (the message names file, key and
-    constraint).
+    constraint; --check makes every check `run` makes, the resource limits included).
     """
     from cyltrack import scenarios
     from cyltrack.scenarios import ScenarioError
@@ -411,7 +421,8 @@ def list_scenarios(
     if check:
         for p in check:
             try:
-                scenarios.load(p)
+                sc = scenarios.load(p)
+                sc.check(list(sc.controllers or DEFAULT_CONTROLLERS))
             except ScenarioError as exc:
                 raise _bad(str(exc)) from None
             typer.echo(f"{p}: ok")
@@ -424,11 +435,11 @@ def list_scenarios(
 def audit(out: Annotated[Path, typer.Option(help="output directory")] = Path(
         "cyltrack-out/audit")) -> None:
     """Check the printed model and laws; write audit.csv, audit.md and figures into OUT."""
-    df, _ = write_audit(out)
+    df, _ = write_audit(writable("out", out))
     for r in df.itertuples():
-        console.print(f"- {r.defect}: {r.measured}", highlight=False)
+        console.print(f"- {r.defect}: {r.measured}", highlight=False, markup=False)
     console.print(f"wrote {out}/audit.csv, audit.md, audit_printed_model.png, "
-                  f"audit_printed_laws.png", highlight=False)
+                  f"audit_printed_laws.png", highlight=False, markup=False)
 
 
 def _command() -> str:

@@ -6,9 +6,11 @@ summary.csv (see :mod:`cyltrack.sweep.montecarlo`) and figures/rmse_cdf.png,
 figures/distributions.png. ``tune`` runs constrained studies (:mod:`cyltrack.sweep.tuning`),
 judges the result on held-out plants, says when the defaults beat it, and prints the kept gains
 as a TOML table for a scenario file. ``benchmark`` writes the files of
-:mod:`cyltrack.sweep.benchmark`. Exit codes: 0 ok (diverged rollouts are results), 2 bad input,
-130 interrupted (a sweep keeps its finished chunks, a benchmark its studies and evaluations;
-run the same command again to resume).
+:mod:`cyltrack.sweep.benchmark`. Exit codes (:data:`cyltrack.cli.app.EXIT_CODES`): 0 ok
+(diverged rollouts are results), 2 bad input (an --out that cannot be written too), 3 failed
+while running, 130 interrupted (a sweep keeps its finished chunks, a tune its finished trials,
+the running one marked failed, a benchmark its studies and evaluations; run the same command
+again to resume).
 """
 
 from __future__ import annotations
@@ -17,13 +19,13 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 
-from cyltrack.cli.app import app, console
+from cyltrack.cli.app import INTERRUPTED, app, console, error, writable
 
 
 def _bad(msg: str) -> typer.Exit:
-    console.print(f"[red]error:[/red] {msg}")
-    return typer.Exit(2)
+    return error(msg)
 
 
 def _names(text: str | None) -> list[str] | None:
@@ -66,6 +68,7 @@ def sweep(
     from cyltrack import sweep as sw
 
     out_dir = out if out is not None else Path("out") / "sweep" / scenario.replace("/", "_")
+    writable("out", out_dir)
     with Progress("[progress.description]{task.description}", BarColumn(),
                   MofNCompleteColumn(), TimeRemainingColumn(), console=console) as bar:
         task = bar.add_task("rollouts", total=None)
@@ -83,16 +86,15 @@ def sweep(
         except KeyboardInterrupt:
             bar.stop()
             kept = len(list((out_dir / "chunks").glob("*/*.parquet")))
-            console.print(f"[yellow]interrupted:[/yellow] {kept} finished chunk(s) kept in "
-                          f"{out_dir}; run the same command again to resume")
-            raise typer.Exit(130) from None
+            raise error(f"{kept} finished chunk(s) kept in {out_dir}; run the same command "
+                        f"again to resume", INTERRUPTED, "interrupted") from None
     summary = sw.summarize(df)
     table = Table(title=f"{scenario}: {n} rollouts per controller")
     for col in ("controller", "joint", "diverged", "RMSE median", "RMSE p95", "RMSE worst",
                 "peak |τ| p95"):
         table.add_column(col, justify="right", no_wrap=True)
     for _, r in summary.iterrows():
-        table.add_row(str(r.controller), str(r.joint), f"{r.diverged}/{r.n}",
+        table.add_row(escape(str(r.controller)), str(r.joint), f"{r.diverged}/{r.n}",
                       *(f"{r[c]:.4g}" for c in ("rmse_median", "rmse_p95", "rmse_worst",
                                                  "peak_tau_p95")))
     console.print(table)
@@ -101,7 +103,7 @@ def sweep(
 
         plot_sweep(df, out_dir / "figures")
     console.print(f"wrote {out_dir}/rollouts.parquet, rollouts.csv, summary.csv"
-                  + (", figures/" if plots else ""))
+                  + (", figures/" if plots else ""), markup=False)
 
 
 def _bounds(name: str, text: str | None) -> float | tuple[float, ...] | None:
@@ -126,6 +128,10 @@ def _constraints(tau_max: str | None, tv_max: str | None, bandwidth: float) -> A
                                   tv_max=_bounds("tv-max", tv_max), bandwidth=bandwidth)
     except ValueError as exc:
         raise _bad(str(exc)) from None
+
+
+def _notify(message: str) -> None:
+    console.print(f"[yellow]note:[/yellow] {escape(message)}", highlight=False, soft_wrap=True)
 
 
 def _worst_constraint(values: tuple[float, ...]) -> str:
@@ -169,21 +175,28 @@ def tune(
     from cyltrack.sweep import tuning
 
     cons = _constraints(tau_max, tv_max, bandwidth)
+    if storage is None:
+        writable("out", out)
+    where = storage or f"sqlite:///{out / 'tune.db'}"
     try:
-        with console.status(f"tuning {controller} on {scenario} ({seeds} × {trials} trials, "
-                            f"{mc} plants each; {holdout} held-out plants)"):
+        with console.status(escape(f"tuning {controller} on {scenario} ({seeds} × {trials} "
+                                   f"trials, {mc} plants each; {holdout} held-out plants)")):
             res = tuning.tune_seeds(scenario, controller, seeds=seeds, holdout=holdout,
                                     trials=trials, objective=objective, mc=mc, vary=vary,
                                     seed=seed, duration=duration, storage=storage, out=out,
-                                    constraints=cons)
+                                    constraints=cons, notify=_notify)
     except ValueError as exc:
         raise _bad(str(exc)) from None
+    except KeyboardInterrupt:
+        raise error(f"the running trial is marked failed and every finished one is kept in "
+                    f"{where}; run the same command again to resume", INTERRUPTED,
+                    "interrupted") from None
     unit = "m" if objective == "tip_rmse" else "SI"
     c = res.chosen
     for r in res.studies:
         state = ("feasible" if r.feasible else
                  f"[red]INFEASIBLE[/red] (worst {_worst_constraint(r.constraints)})")
-        console.print(f"study {r.study_name!r}: {r.trials} trials; kept #{r.number}, "
+        console.print(f"study {escape(repr(r.study_name))}: {r.trials} trials; kept #{r.number}, "
                       f"J = {r.value:.5g} {unit}, {state}")
     dstate = ("feasible" if c.defaults_feasible else
               f"infeasible (worst {_worst_constraint(c.defaults_constraints)})")
@@ -278,6 +291,7 @@ def benchmark(
         raise _bad(str(exc)) from None
     cons = _constraints(tau_max, tv_max, bandwidth)
     out_dir = out if out is not None else Path("out") / "benchmark" / scenario.replace("/", "_")
+    writable("out", out_dir)
     console.print(f"budget: {budget.describe()}"
                   + ("; sampled-data grid dt = 1, 0.5, 0.1 ms × delay 0, 1, 2" if robustness
                      else ""))
@@ -303,9 +317,8 @@ def benchmark(
             raise _bad(str(exc)) from None
         except KeyboardInterrupt:
             bar.stop()
-            console.print(f"[yellow]interrupted:[/yellow] finished trials and evaluations are "
-                          f"kept in {out_dir}; run the same command again to resume")
-            raise typer.Exit(130) from None
+            raise error(f"finished trials and evaluations are kept in {out_dir}; run the same "
+                        f"command again to resume", INTERRUPTED, "interrupted") from None
     unit = "m" if objective == "tip_rmse" else "SI"
     table = Table(title=f"{scenario}: {budget.describe()}; ratio = mean / mean({res.reference})")
     for col in ("controller", f"held-out mean [{unit}]", "ratio [95 % CI]", "verdict",
@@ -314,7 +327,7 @@ def benchmark(
         table.add_column(col, justify="right", no_wrap=True)
     for _, r in res.league.iterrows():
         ci = "" if r.controller == res.reference else f" [{r.ci_low:.3g}, {r.ci_high:.3g}]"
-        table.add_row(str(r.controller), f"{r.heldout_mean:.4g}", f"{r.ratio:.3g}{ci}",
+        table.add_row(escape(str(r.controller)), f"{r.heldout_mean:.4g}", f"{r.ratio:.3g}{ci}",
                       str(r.verdict), "yes" if r.tuned_feasible else "[red]no[/red]",
                       str(r.diverged), str(r.within_bounds), f"{r.peak_ratio:.3g}",
                       f"{r.tv_ratio:.3g}", f"{r.replicates_min:.3g}…{r.replicates_max:.3g}",
@@ -326,11 +339,13 @@ def benchmark(
     console.print(table)
     better = list(res.league.loc[res.league.defaults_better, "controller"])
     if better:
-        console.print(f"[yellow]the defaults beat the tuned set for:[/yellow] {', '.join(better)}")
+        console.print(f"[yellow]the defaults beat the tuned set for:[/yellow] "
+                      f"{escape(', '.join(better))}")
     infeasible = list(res.league.loc[~res.league.tuned_feasible, "controller"])
     if infeasible:
-        console.print(f"[red]no feasible gain set found for:[/red] {', '.join(infeasible)}")
+        console.print(f"[red]no feasible gain set found for:[/red] "
+                      f"{escape(', '.join(infeasible))}")
     console.print(f"wrote {out_dir}/league.csv, league.md, trials.csv, gains.toml"
                   + (", robustness.csv, robustness.md" if robustness else "")
                   + (", figures/" if plots else "")
-                  + f" in {time.perf_counter() - t0:.0f} s")
+                  + f" in {time.perf_counter() - t0:.0f} s", markup=False)

@@ -191,6 +191,7 @@ class ASMCNNGains(Gains):
                                             "qd_s", "s_s")
     _nonnegative: ClassVar[tuple[str, ...]] = ("k", "kd", "gamma", "kappa", "sigma", "seed",
                                                "width_spacing")
+    _limits: ClassVar[dict[str, str]] = {"n_centres": "centres"}
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {"switch": SWITCHES, "robust": ROBUST,
                                                       "discretisation": DISCRETISATIONS,
                                                       "normalise": NORMALISE,

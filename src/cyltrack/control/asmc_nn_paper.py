@@ -57,6 +57,7 @@ class ASMCNNPaperGains(Gains):
     _positive: ClassVar[tuple[str, ...]] = ("lam", "eps", "n_centres", "width", "q_s", "qd_s",
                                             "s_s")
     _nonnegative: ClassVar[tuple[str, ...]] = ("k", "gamma", "seed")
+    _limits: ClassVar[dict[str, str]] = {"n_centres": "centres"}
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {"switch": SWITCHES}
 
 

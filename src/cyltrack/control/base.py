@@ -8,6 +8,7 @@ the law's ``diag`` outputs under the names in ``diag_names``.
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
@@ -17,7 +18,7 @@ import numpy as np
 
 from cyltrack.control.abi import abi_compiled
 from cyltrack.model.params import ArmParameters
-from cyltrack.validation import FloatArray
+from cyltrack.validation import ArgumentTypeError, FloatArray, within
 
 if TYPE_CHECKING:
     from cyltrack.control.sampled import SampledDataRecord
@@ -84,6 +85,8 @@ class Gains:
     _nonnegative: ClassVar[tuple[str, ...]] = ()
     #: string-valued fields and their allowed values; packed as the value's index
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {}
+    #: integer fields bounded by an entry of :data:`cyltrack.validation.LIMITS`
+    _limits: ClassVar[dict[str, str]] = {}
 
     def __post_init__(self) -> None:
         kinds = _kinds(type(self))
@@ -102,12 +105,18 @@ class Gains:
                         isinstance(val, int | float | np.integer | np.floating) and val in (0, 1)):
                     object.__setattr__(self, f.name, bool(val))
                     continue
-                raise ValueError(f"{where}: expected true or false (or 1 / 0), got {val!r}")
+                raise ArgumentTypeError(f"{where}: expected true or false (or 1 / 0), got "
+                                        f"{val!r}")
             if kind == "int":
                 if (isinstance(val, bool | np.bool_)
                         or not isinstance(val, int | float | np.integer | np.floating)
                         or not float(val).is_integer()):
-                    raise ValueError(f"{where}: expected a whole number, got {val!r}")
+                    raise ArgumentTypeError(f"{where}: expected a whole number, got {val!r}")
+                if not math.isfinite(float(val)):
+                    raise ValueError(f"{where}: must be finite, got {val!r}")
+                within("integer", where, abs(float(val)))
+                if f.name in self._limits:
+                    within(self._limits[f.name], where, float(val))
                 val = int(val)
                 object.__setattr__(self, f.name, val)
             per_joint = kind == "triple"
@@ -117,7 +126,7 @@ class Gains:
             if isinstance(val, bool | np.bool_) or (
                     per_joint and isinstance(val, tuple | list)
                     and any(isinstance(x, bool | np.bool_) for x in val)):
-                raise ValueError(f"{where}: expected {want}, got {val!r}")
+                raise ArgumentTypeError(f"{where}: expected {want}, got {val!r}")
             try:
                 arr = np.asarray(val, dtype=np.float64) if not isinstance(val, str) else None
             except (TypeError, ValueError):
@@ -126,7 +135,7 @@ class Gains:
                 arr = np.full(3, float(arr))  # one number for every joint
             if arr is None or arr.ndim != (1 if per_joint else 0) or (
                     per_joint and arr.shape[0] != 3):
-                raise ValueError(f"{where}: expected {want}, got {val!r}")
+                raise ArgumentTypeError(f"{where}: expected {want}, got {val!r}")
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{where}: must be finite, got {val!r}")
             if f.name in self._positive and np.any(arr <= 0):

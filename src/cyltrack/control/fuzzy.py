@@ -93,6 +93,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from cyltrack import validation
 from cyltrack.validation import FloatArray
 
 __all__ = [
@@ -124,9 +125,7 @@ ACCUMULATIONS = {"max": 0.0, "sum": 1.0}
 
 
 def _check_n(name: str, n: object, least: int) -> int:
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < least:
-        raise ValueError(f"{name}: must be an integer >= {least}, got {n!r}")
-    return int(n)
+    return validation.integer(name, n, minimum=least, limit="fuzzy_sets")
 
 
 def packed_size(n_sets: int) -> int:

@@ -162,12 +162,13 @@ MM = 1e-3  # metres per millimetre
 INCH_MM = 25.4  # millimetres per inch (exact)
 _FULL_CIRCLE_MM = 1e-9  # end within 1 pm of the start (I/J form) is a full circle
 
-# resource bounds: a file may not make the reader allocate without limit
-MAX_NUMBER = 1e9  # |value| of any word the interpreter uses, file units
-MAX_TURNS = 1000  # G2/G3 P
-MAX_ARC_CHORDS = 1_000_000  # chords of one arc
-MAX_LAYER = 1_000_000  # |n| of ;LAYER:n
-MAX_LINE_NUMBER = 2**31 - 1  # N
+# resource bounds (cyltrack.validation.LIMITS, with their reasons): a file may not make the
+# reader allocate without limit
+MAX_NUMBER = v.LIMITS["gcode_number"].value  # |value| of any word the interpreter uses
+MAX_TURNS = int(v.LIMITS["arc_turns"].value)  # G2/G3 P
+MAX_ARC_CHORDS = int(v.LIMITS["arc_chords"].value)  # chords of one arc
+MAX_LAYER = int(v.LIMITS["layer"].value)  # |n| of ;LAYER:n
+MAX_LINE_NUMBER = int(v.LIMITS["line_number"].value)  # N
 _Z_LAYER_TOL = 1e-6  # m: working moves within 1 µm of a height are at that height
 
 _MOTION = ("G0", "G1", "G2", "G3")

@@ -78,9 +78,9 @@ _COLLINEAR = 1e-9
 DEFAULT_A_MAX = 1.0
 #: m, grbl's default junction deviation ($11 = 0.010 mm)
 DEFAULT_JUNCTION_DEVIATION = 1e-5
-#: samples of one timed path: 10⁷ at 1 ms is 2.8 h of motion (about 12 GB through a tracking
-#: run); a longer plan must be cut by layers, moves or a window
-MAX_SAMPLES = 10_000_000
+#: samples of one timed path: a run's periods (``cyltrack.validation.LIMITS["steps"]``, 2.8 h at
+#: 1 ms); a longer plan must be cut by layers, moves or a window
+MAX_SAMPLES = int(v.LIMITS["steps"].value)
 
 
 @dataclass(frozen=True)

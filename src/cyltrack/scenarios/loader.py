@@ -17,7 +17,7 @@ import dataclasses
 import math
 import re
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from importlib.resources.abc import Traversable
@@ -26,7 +26,7 @@ from typing import Any, TypeVar
 
 from pydantic import ValidationError
 
-from cyltrack import control
+from cyltrack import control, validation
 from cyltrack import reference as ref_mod
 from cyltrack.control.base import Controller
 from cyltrack.model.arm import CylindricalArm
@@ -43,7 +43,7 @@ from cyltrack.sim.disturbance import (
     Step,
 )
 from cyltrack.sim.result import Result
-from cyltrack.sim.simulate import simulate
+from cyltrack.sim.simulate import check_size, multisine_terms, prepare, simulate
 from cyltrack.stats import RESOLUTION
 
 T = TypeVar("T")
@@ -122,6 +122,21 @@ class Scenario:
             win = None
         return res.metrics(window=win, band=self.metrics_band, atol=self.metrics_atol)
 
+    def check(self, controllers: Sequence[str]) -> None:
+        """Every check a run of this scenario with ``controllers`` makes, without running it:
+        the controllers and their gains, the reference, disturbances and noise sampled on the
+        control grid, each law's set-up for the run (:func:`cyltrack.sim.simulate.prepare`).
+        Raises :class:`ScenarioError`."""
+        source = self.source or self.id
+        for i, name in enumerate(controllers):
+            if not _known(name):
+                raise ScenarioError(source, f"controllers[{i}]", f"unknown controller {name!r}; "
+                                    f"known: {sorted(control.names())} or 'module:Class'")
+            ctrl = _build(source, f"gains.{name}", lambda n=name: self.controller(n))  # type: ignore[misc]
+            _build(source, "", lambda c=ctrl: prepare(  # type: ignore[misc]
+                self.plant, c, self.reference, self.duration, **self.run_kwargs()),
+                _RUN_KEYS)
+
     def with_duration(self, duration: float) -> Scenario:
         """The same scenario run for ``duration`` s (e.g. a quick look); a metrics window that no
         longer fits is dropped."""
@@ -130,6 +145,11 @@ class Scenario:
         if win is not None and win[1] > duration + 1e-9:
             win = None
         return dataclasses.replace(self, duration=float(duration), metrics_window=win)
+
+
+#: the keys of a scenario file a run's ValueError ("key: ...") can name
+_RUN_KEYS = {"reference", "duration", "dt_control", "substeps", "q0", "qd0", "seed", "noise",
+             "saturation", "bounds", "disturbance"}
 
 
 # -- error messages ------------------------------------------------------------------------------
@@ -204,11 +224,36 @@ def _raise(source: str, key: str, constraint: str) -> Any:
     raise ScenarioError(source, key, constraint)
 
 
-def _check_grid(source: str, duration: float, dt: float) -> None:
-    n = round(duration / dt)
-    if n < 1 or abs(n * dt - duration) > 1e-9 * max(duration, 1.0):
-        raise ScenarioError(source, "duration", f"must be a whole multiple of dt_control = {dt} "
-                                                f"s, got {duration} ({duration / dt:.6g} periods)")
+def _check_grid(source: str, duration: float, dt: float) -> int:
+    """The run's periods; over the limit or not a whole multiple: ScenarioError at duration."""
+    try:
+        return validation.periods(duration, dt)
+    except ValueError as exc:
+        head, _, rest = str(exc).partition(": ")
+        raise ScenarioError(source, "duration", rest if head == "duration" else str(exc)
+                            ) from None
+
+
+def _check_size(source: str, spec: schema.ScenarioFile, n: int, reference: Reference,
+                dist: tuple[Disturbance, ...]) -> None:
+    """The resource limits (:data:`cyltrack.validation.LIMITS`) of a run of this scenario, each
+    at the key to change, before anything is sampled."""
+    def at(key: str, fn: Callable[[], None]) -> None:
+        try:
+            fn()
+        except ValueError as exc:
+            raise ScenarioError(source, key, str(exc)) from None
+
+    at("substeps", lambda: validation.within("integration", "periods × substeps",
+                                             n * spec.substeps))
+    at("reference", lambda: validation.within(
+        "terms", "sinusoid evaluations of the reference", multisine_terms(reference, None,
+                                                                          n + 1)[0]))
+    for i, d in enumerate(dist):
+        at(f"disturbance[{i}]", lambda d=d: validation.within(  # type: ignore[misc]
+            "terms", "sinusoid evaluations of the noise", multisine_terms(None, d, n + 1)[0]))
+    at("duration", lambda: check_size(n + 1, spec.substeps, noise=spec.noise is not None,
+                                      reference=reference, disturbance=dist or None))
 
 
 def _check_vary(source: str, node: Any, path: str) -> None:
@@ -265,7 +310,9 @@ def _known(name: str) -> bool:
 
 def build(spec: schema.ScenarioFile, scenario_id: str, source: str) -> Scenario:
     """A :class:`Scenario` from a validated file; cross-field rules raise ScenarioError."""
-    _check_grid(source, spec.duration, spec.dt_control)
+    n = _check_grid(source, spec.duration, spec.dt_control)
+    _build(source, "", lambda: validation.integer("substeps", spec.substeps, minimum=1,
+                                                  limit="substeps"), {"substeps"})
     rp = spec.reference.model_dump(exclude_none=True)
     kind = rp.pop("kind")
     reference = _build(source, "reference", lambda: ref_mod.make(kind, **rp), set(rp))
@@ -299,6 +346,7 @@ def build(spec: schema.ScenarioFile, scenario_id: str, source: str) -> Scenario:
         noise = MeasurementNoise(q_std=(ns.q_std[0], ns.q_std[1], ns.q_std[2]),
                                  qd_std=(ns.qd_std[0], ns.qd_std[1], ns.qd_std[2]))
     dist = tuple(_disturbance(source, i, d) for i, d in enumerate(spec.disturbance))
+    _check_size(source, spec, n, reference, dist)
     sat = spec.saturation
     return Scenario(
         id=scenario_id, description=spec.description, reference=reference,
@@ -330,6 +378,9 @@ def parse(text: str, scenario_id: str, source: str) -> Scenario:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(source, "", f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(source, "", "not a scenario: arrays or tables nested too deeply"
+                            ) from None
     try:
         spec = schema.ScenarioFile.model_validate(raw)
     except ValidationError as exc:
@@ -344,6 +395,10 @@ def load(path: str | Path) -> Scenario:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise ScenarioError(str(p), "", f"cannot read the file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(str(p), "", f"not UTF-8 text (a TOML file is UTF-8): byte "
+                                        f"{exc.object[exc.start:exc.start + 1]!r} at offset "
+                                        f"{exc.start}") from None
     return parse(text, p.name.removesuffix(".toml"), str(p))
 
 

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numba import get_num_threads
 
+from cyltrack import validation as v
 from cyltrack.control.base import Controller
 from cyltrack.model.arm import CylindricalArm
 from cyltrack.sim.disturbance import MeasurementNoise, sample_disturbances
@@ -39,7 +40,7 @@ from cyltrack.sim.engine import (
     trajectory_metrics,
 )
 from cyltrack.sim.result import BatchResult, Result
-from cyltrack.sim.simulate import prepare
+from cyltrack.sim.simulate import check_size, prepare
 from cyltrack.validation import FloatArray
 
 
@@ -79,7 +80,7 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         nominal = kwargs.pop("model")
     if "seed" in kwargs:
         raise ValueError("seed: a batch takes one seed per rollout, as seeds=[...]")
-    if save not in SAVE:
+    if not isinstance(save, str) or save not in SAVE:
         raise ValueError(f"save: must be one of {list(SAVE)}, got {save!r}")
     plants = list(plants)
     N = len(plants)
@@ -87,21 +88,29 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         raise ValueError("plants: need at least one plant")
     for i, p in enumerate(plants):
         if not isinstance(p, CylindricalArm):
-            raise ValueError(f"plants[{i}]: expected CylindricalArm, got {type(p).__name__}")
+            raise v.ArgumentTypeError(f"plants[{i}]: expected CylindricalArm, got "
+                                      f"{type(p).__name__}")
     if nominal is None:
         nominal = CylindricalArm()
     elif not isinstance(nominal, CylindricalArm):
-        raise ValueError(f"nominal: expected CylindricalArm or None, got "
-                         f"{type(nominal).__name__}")
+        raise v.ArgumentTypeError(f"nominal: expected CylindricalArm or None, got "
+                                  f"{type(nominal).__name__}")
     seeds_l = list(seeds) if seeds is not None else [None] * N
     if len(seeds_l) != N:
         raise ValueError(f"seeds: expected {N} seeds (one per plant), got {len(seeds_l)}")
-    scale = (np.ones((N, 3)) if disturbance_scale is None
-             else np.asarray(disturbance_scale, dtype=np.float64))
+    seeds_l = [v.seed(f"seeds[{i}]", s) for i, s in enumerate(seeds_l)]
+    if disturbance_scale is None:
+        scale = np.ones((N, 3))
+    else:
+        raw = np.asarray(disturbance_scale)
+        if raw.dtype.kind not in "iuf":
+            raise v.ArgumentTypeError(f"disturbance_scale: expected ({N}, 3) real numbers, got "
+                                      f"dtype {raw.dtype}")
+        scale = raw.astype(np.float64)
     if scale.shape != (N, 3) or not np.all(np.isfinite(scale)):
         raise ValueError(f"disturbance_scale: expected finite shape ({N}, 3), got {scale.shape}")
-    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
-        raise ValueError(f"chunk: must be an integer >= 1, got {chunk!r}")
+    chunk = v.integer("chunk", chunk, minimum=1)
+    window_start = v.nonnegative("window_start", window_start)
     per_rollout = disturbances is not None
     if per_rollout:
         if "disturbance" in kwargs:
@@ -113,6 +122,11 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         kwargs = {**kwargs, "disturbance": dists[0]}
     prep = prepare(plants[0], controller, reference, duration, nominal=nominal, seed=seeds_l[0],
                    **kwargs)
+    keep = save in ("trajectory", "both")
+    check_size(prep.t.shape[0], prep.substeps, diag=len(controller.diag_names),
+               noise=kwargs.get("noise") is not None, reference=reference,
+               disturbance=kwargs.get("disturbance"), runs=N if keep else 0,
+               profiles=min(chunk, N) if disturbances is not None else 1)
     if prep.controller is not None:
         controller = prep.controller  # as it runs on this reference (Controller.for_run)
     w0 = int(round(window_start / prep.dt))

@@ -22,7 +22,9 @@ from cyltrack.validation import FloatArray
 
 
 def _joint(joint: int) -> int:
-    if isinstance(joint, bool) or not isinstance(joint, int | np.integer) or not 1 <= joint <= 3:
+    if not v.is_integer(joint):
+        raise v.ArgumentTypeError(f"joint: expected an integer 1, 2 or 3, got {joint!r}")
+    if not 1 <= joint <= 3:
         raise ValueError(f"joint: must be 1, 2 or 3, got {joint!r}")
     return int(joint)
 
@@ -167,8 +169,8 @@ class BandLimitedNoise(_Base):
         object.__setattr__(self, "joint", _joint(self.joint))
         v.nonnegative("std", self.std)
         v.positive("bandwidth", self.bandwidth)
-        if isinstance(self.n, bool) or not isinstance(self.n, int | np.integer) or self.n < 1:
-            raise ValueError(f"n: must be an integer >= 1, got {self.n!r}")
+        object.__setattr__(self, "n", v.integer("n", self.n, minimum=1,
+                                                limit="noise_components"))
         _window(self.onset, self.end)
 
     def _profile(self, tl: FloatArray, t: FloatArray, rng: np.random.Generator) -> FloatArray:
@@ -181,17 +183,28 @@ class BandLimitedNoise(_Base):
 Disturbance = Step | Pulse | Sine | Ramp | BandLimitedNoise
 
 
+def check_disturbances(items: Any) -> list[Disturbance]:
+    """``items`` (None, one disturbance or a sequence of them) as a list, or raise
+    :class:`~cyltrack.validation.ArgumentTypeError` naming the item."""
+    if items is None:
+        return []
+    if isinstance(items, _Base):
+        return [items]  # type: ignore[list-item]
+    if isinstance(items, str | bytes) or not isinstance(items, Sequence):
+        raise v.ArgumentTypeError(f"disturbance: expected a Step, Pulse, Sine, Ramp, "
+                                  f"BandLimitedNoise, a list of them or None, got {items!r}")
+    for i, d in enumerate(items):
+        if not isinstance(d, _Base):
+            raise v.ArgumentTypeError(f"disturbance[{i}]: expected Step, Pulse, Sine, Ramp or "
+                                      f"BandLimitedNoise, got {type(d).__name__}")
+    return list(items)
+
+
 def sample_disturbances(items: Disturbance | Sequence[Disturbance] | None, t: FloatArray,
                         rng: np.random.Generator) -> FloatArray:
     """Sum of the disturbances on grid t, shape (len(t), 3)."""
     out = np.zeros((np.asarray(t).shape[0], 3))
-    if items is None:
-        return out
-    seq = [items] if isinstance(items, _Base) else list(items)
-    for i, d in enumerate(seq):
-        if not isinstance(d, _Base):
-            raise ValueError(f"disturbance[{i}]: expected Step, Pulse, Sine, Ramp or "
-                             f"BandLimitedNoise, got {type(d).__name__}")
+    for d in check_disturbances(items):
         out += d.sample(t, rng)
     return out
 

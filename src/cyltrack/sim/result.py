@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from cyltrack import validation as v
 from cyltrack.validation import FloatArray
 
 if TYPE_CHECKING:
@@ -97,8 +98,20 @@ class Result:
 
     def metrics(self, window: tuple[float, float] | None = None, **kwargs: Any
                 ) -> dict[str, FloatArray]:
-        """Per-joint metrics (:func:`cyltrack.metrics.summary`) over ``window`` (s)."""
+        """Per-joint metrics (:func:`cyltrack.metrics.summary`) over ``window`` (s). A run with
+        fewer than two samples (one that diverged at t = 0) has none: ``ValueError``."""
         from cyltrack import metrics
+
+        if self.t.shape[0] < 2:
+            why = ("" if self.divergence is None
+                   else f" (it diverged: {self.divergence.message})")
+            raise ValueError(f"metrics: the run has {self.t.shape[0]} sample(s){why}; metrics "
+                             f"need at least 2")
+        if window is not None:
+            if isinstance(window, str | bytes) or np.ndim(window) != 1 or len(window) != 2:
+                raise v.ArgumentTypeError(f"window: expected (t0, t1) in s or None, got "
+                                          f"{window!r}")
+            window = (v.finite("window[0]", window[0]), v.finite("window[1]", window[1]))
 
         tau_max = kwargs.pop("tau_max", self.config.get("saturation"))
         return metrics.summary(self.t, self.e, self.tau, q=self.q, q_d=self.q_d,

@@ -17,7 +17,12 @@ from cyltrack import validation as v
 from cyltrack.control.base import Controller
 from cyltrack.control.sampled import check_before_run
 from cyltrack.model.arm import CylindricalArm
-from cyltrack.sim.disturbance import Disturbance, MeasurementNoise, sample_disturbances
+from cyltrack.sim.disturbance import (
+    Disturbance,
+    MeasurementNoise,
+    check_disturbances,
+    sample_disturbances,
+)
 from cyltrack.sim.engine import REASONS, aligned_rows, compiled, rollout_one
 from cyltrack.sim.result import Divergence, DivergenceError, Result
 from cyltrack.validation import FloatArray
@@ -57,20 +62,49 @@ def _builtin(cls: type) -> bool:
 
 
 def _grid(duration: float, dt: float) -> int:
-    dt = v.positive("dt_control", dt)
-    duration = v.positive("duration", duration)
-    n = round(duration / dt)
-    if n < 1 or abs(n * dt - duration) > 1e-9 * max(duration, 1.0):
-        raise ValueError(f"duration: must be a whole multiple of dt_control = {dt}, got "
-                         f"{duration} ({duration / dt:.6g} periods)")
-    return int(n)
+    return v.periods(duration, dt)
+
+
+#: doubles a single rollout keeps per sample: t, q_d, q̇_d, q̈_d, d (13) and q, q̇, τ, τ_cmd (12);
+#: the law's diagnostics and the measurement noise (6) come on top
+DOUBLES_PER_SAMPLE = 25
+
+
+def multisine_terms(reference: Any, disturbance: Any, n1: int) -> tuple[int, int]:
+    """(sinusoid evaluations, peak bytes) of sampling ``reference`` and ``disturbance`` on
+    ``n1`` samples: an uncertain reference evaluates 3·H sinusoids (and their two derivatives)
+    one harmonic at a time; a band-limited noise n sinusoids at once, an (n1, n) array."""
+    terms = 9 * int(getattr(reference, "n_harmonics", 0)) * n1
+    peak = 0
+    items = ([] if disturbance is None else [disturbance] if not isinstance(disturbance, Sequence)
+             else list(disturbance))
+    for d in items:
+        n = int(getattr(d, "n", 0)) if type(d).__name__ == "BandLimitedNoise" else 0
+        terms += n * n1
+        peak = max(peak, 2 * 8 * n * n1)  # the phase matrix and its sine
+    return terms, peak
+
+
+def check_size(n1: int, substeps: int, *, diag: int = 0, noise: bool = False,
+               reference: Any = None, disturbance: Any = None, runs: int = 1,
+               profiles: int = 1) -> None:
+    """Raise ``ValueError`` naming the limit (:data:`cyltrack.validation.LIMITS`) a run of
+    ``n1`` samples would exceed, before anything is allocated: RK4 steps, sinusoid evaluations,
+    and memory (``runs`` saved trajectories, ``profiles`` sampled disturbance profiles)."""
+    v.within("integration", "periods × substeps", (n1 - 1) * substeps)
+    terms, peak = multisine_terms(reference, disturbance, n1)
+    v.within("terms", "sinusoid evaluations of the reference and disturbances", terms)
+    per = DOUBLES_PER_SAMPLE + (6 if noise else 0) + max(runs, 1) * (12 + diag) \
+        + 3 * max(profiles - 1, 0)
+    v.within("memory", "bytes the run needs", 8 * n1 * per + peak)
 
 
 def _reference(reference: Any, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     if not hasattr(reference, "sample"):
-        raise ValueError(f"reference: expected a cyltrack.reference object with .sample(t), got "
-                         f"{type(reference).__name__}")
-    out = reference.sample(t)
+        raise v.ArgumentTypeError(f"reference: expected a cyltrack.reference object with "
+                                  f".sample(t), got {type(reference).__name__}")
+    with np.errstate(all="ignore"):  # an overflow is reported below, with its time
+        out = reference.sample(t)
     if not (isinstance(out, tuple) and len(out) == 3):
         raise ValueError("reference: sample(t) must return (q_d, qd_d, qdd_d)")
     arrs = []
@@ -81,7 +115,8 @@ def _reference(reference: Any, t: FloatArray) -> tuple[FloatArray, FloatArray, F
                              f"control grid, got {arr.shape}")
         if not np.all(np.isfinite(arr)):
             k = int(np.argwhere(~np.isfinite(arr))[0, 0])
-            raise ValueError(f"reference: {name} is not finite at t = {t[k]:.6g} s")
+            raise ValueError(f"reference: {name} is not finite at t = {t[k]:.6g} s (NaN or "
+                             f"±inf: check its parameters, e.g. a frequency too high for float64)")
         arrs.append(np.require(arr, np.float64, ["C", "W"]))  # copies only if it must
     return arrs[0], arrs[1], arrs[2]
 
@@ -120,25 +155,29 @@ def prepare(plant: CylindricalArm, controller: Controller | None, reference: Any
     ``controller`` None: a loop closed outside cyltrack's laws (a policy, :mod:`cyltrack.gym`),
     recorded as such in the config."""
     if not isinstance(plant, CylindricalArm):
-        raise ValueError(f"plant: expected CylindricalArm, got {type(plant).__name__}")
+        raise v.ArgumentTypeError(f"plant: expected CylindricalArm, got {type(plant).__name__}")
     if nominal is not None and not isinstance(nominal, CylindricalArm):
-        raise ValueError(f"nominal: expected CylindricalArm or None, got "
-                         f"{type(nominal).__name__}")
+        raise v.ArgumentTypeError(f"nominal: expected CylindricalArm or None, got "
+                                  f"{type(nominal).__name__}")
     if controller is not None and not isinstance(controller, Controller):
-        raise ValueError(f"controller: expected a cyltrack.control controller, got "
-                         f"{type(controller).__name__}")
+        raise v.ArgumentTypeError(f"controller: expected a cyltrack.control controller, got "
+                                  f"{type(controller).__name__}")
+    v.positive("dt_control", dt_control)
     if controller is not None and not _builtin(type(controller)):
         from cyltrack.control.probe import probe
 
         probe(controller, (nominal or plant).params, float(dt_control))
-    if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer) or substeps < 1:
-        raise ValueError(f"substeps: must be an integer >= 1, got {substeps!r}")
-    if (isinstance(delay_steps, bool) or not isinstance(delay_steps, int | np.integer)
-            or delay_steps < 0):
-        raise ValueError(f"delay_steps: must be an integer >= 0, got {delay_steps!r}")
+    substeps = v.integer("substeps", substeps, minimum=1, limit="substeps")
+    delay_steps = v.integer("delay_steps", delay_steps, minimum=0)
+    seed = v.seed("seed", seed)
     if noise is not None and not isinstance(noise, MeasurementNoise):
-        raise ValueError(f"noise: expected MeasurementNoise or None, got {type(noise).__name__}")
+        raise v.ArgumentTypeError(f"noise: expected MeasurementNoise or None, got "
+                                  f"{type(noise).__name__}")
+    check_disturbances(disturbance)
     n = _grid(duration, dt_control)
+    duration, dt_control = float(duration), float(dt_control)
+    check_size(n + 1, substeps, diag=0 if controller is None else len(controller.diag_names),
+               noise=noise is not None, reference=reference, disturbance=disturbance)
     t: FloatArray = np.arange(n + 1, dtype=np.float64) * float(dt_control)
     Qd, Qdd, Qddd = _reference(reference, t)
     x0 = Qd[0].copy() if q0 is None else v.vector("q0", q0)
@@ -212,7 +251,7 @@ def simulate(plant: CylindricalArm, controller: Controller, reference: Any, dura
         warnings.warn("simulate(model=...) is deprecated: use nominal=", DeprecationWarning,
                       stacklevel=2)
         nominal = model
-    if on_divergence not in ("stop", "raise"):
+    if not isinstance(on_divergence, str) or on_divergence not in ("stop", "raise"):
         raise ValueError(f"on_divergence: must be 'stop' or 'raise', got {on_divergence!r}")
     prep = prepare(plant, controller, reference, duration, q0=q0, qd0=qd0,
                    dt_control=dt_control, substeps=substeps, nominal=nominal,

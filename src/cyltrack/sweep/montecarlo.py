@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from cyltrack import control
+from cyltrack import control, validation
 from cyltrack.sim.batch import BATCH_METRICS, simulate_batch
 from cyltrack.sim.disturbance import MeasurementNoise
 from cyltrack.sweep import executors as ex
@@ -302,9 +302,7 @@ def plan(scenario: Any, n: int, *, controllers: Sequence[str] | None = None,
         raise ValueError(f"gains: given for controller(s) {unknown} not in the sweep {names}")
     for name in names:
         control.make(name, **dict(gains.get(name, {})))  # unknown names / bad gains raise here
-    dur = float(sc.duration if duration is None else duration)
-    if not math.isfinite(dur) or dur <= 0:
-        raise ValueError(f"duration: must be > 0, got {duration!r}")
+    dur = validation.positive("duration", sc.duration if duration is None else duration)
     spec = resolve_spec(sc, vary)
     w0 = window_start(sc, dur)
     opts = dict(options or {})

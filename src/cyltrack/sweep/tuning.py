@@ -658,6 +658,7 @@ def tune_study(scenario: Any, controller: str, *, trials: int = 20, objective: s
                divergence_value: float = DIVERGENCE_VALUE, until: bool = False,
                progress: Callable[[int, int], None] | None = None,
                max_bytes: int = MAX_BYTES,
+               notify: Callable[[str], None] | None = None,
                **options: Any) -> tuple[optuna.Study, dict[str, Any]]:
     """Add ``trials`` trials (``until``: run until the study holds ``trials`` finished ones) to
     the constrained study of ``controller`` on ``scenario``; return (the Optuna study, the base
@@ -666,9 +667,11 @@ def tune_study(scenario: Any, controller: str, *, trials: int = 20, objective: s
     The objective, constraints and defaults' check are the module docstring's. ``space``
     replaces the search ranges of some parameters (``{"lam_1": (lo, hi)}``); ``storage`` is an
     Optuna storage URL (default ``sqlite:///<out>/tune.db``); calling again with the same
-    storage continues the study. ``progress(done, target)`` is called after each trial (an
-    exception it raises stops the study after that trial, which is kept). Other keyword
-    arguments go to :func:`cyltrack.simulate_batch`. :func:`study_result` reads the outcome.
+    storage continues the study; RUNNING trials a dead process left are marked failed first
+    (:func:`fail_stale`, which tells ``notify``). ``progress(done, target)`` is called after
+    each trial (an exception it raises stops the study after that trial, which is kept); an
+    interrupt (Ctrl-C) or an error during a trial marks that trial failed and propagates. Other
+    keyword arguments go to :func:`cyltrack.simulate_batch`. :func:`study_result` reads the outcome.
     """
     import optuna
 
@@ -706,15 +709,70 @@ def tune_study(scenario: Any, controller: str, *, trials: int = 20, objective: s
         _record(trial, ev, s.limits)
         return ev.score(s.divergence_value)
 
+    fail_stale(study, notify)
     done = len(_complete(study))
     target = trials if until else done + trials
     while done < target:
         study.sampler = _sampler(seed, replicate, done)
-        study.optimize(run_trial, n_trials=1, n_jobs=1, gc_after_trial=False)
+        # ask and tell rather than optimize(): the same trial (optimize asks and tells so), and
+        # an interrupt or an error marks it failed without Optuna logging the traceback
+        trial = study.ask()
+        trial.set_user_attr(PROCESS_ATTR, _process())
+        try:
+            value = run_trial(trial)
+        except BaseException:
+            study.tell(trial, state=optuna.trial.TrialState.FAIL)
+            raise
+        study.tell(trial, value)
         done = len(_complete(study))
         if progress is not None:
             progress(done, target)
     return study, s.base
+
+
+#: the user attribute that records which process runs a trial: {"host", "pid"}
+PROCESS_ATTR = "process"
+
+
+def _process() -> dict[str, Any]:
+    import os
+    import socket
+
+    return {"host": socket.gethostname(), "pid": os.getpid()}
+
+
+def _alive(proc: Mapping[str, Any] | None) -> bool:
+    """Whether the process that recorded ``proc`` still runs (on another host: assumed so)."""
+    import os
+    import socket
+
+    if not proc or proc.get("host") != socket.gethostname():
+        return bool(proc)
+    try:
+        os.kill(int(proc["pid"]), 0)
+    except ProcessLookupError:
+        return False
+    except (OSError, ValueError, TypeError, KeyError):  # PermissionError: it exists
+        return True
+    return True
+
+
+def fail_stale(study: optuna.Study, notify: Callable[[str], None] | None = None) -> list[int]:
+    """Mark failed the RUNNING trials of ``study`` that a dead process left (killed, or from a
+    version that did not record its process): a trial whose process runs on this host and no
+    longer exists, or that has no record. Their numbers are returned and ``notify`` is told.
+    Trials of live processes (or of another host) are left alone."""
+    import optuna
+
+    stale = [t for t in study.get_trials(deepcopy=False,
+                                         states=(optuna.trial.TrialState.RUNNING,))
+             if not _alive(t.user_attrs.get(PROCESS_ATTR))]
+    for t in stale:
+        study._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+    if stale and notify is not None:
+        notify(f"study {study.study_name!r}: trial(s) {[t.number for t in stale]} were left "
+               f"running by a process that is gone; marked failed, the study resumes")
+    return [t.number for t in stale]
 
 
 @dataclass(frozen=True)
@@ -885,7 +943,7 @@ def tune_seeds(scenario: Any, controller: str, *, seeds: int = 3, holdout: int =
                                  storage=storage, out=out, **kwargs)
         results.append(study_result(study, controller, base))
     chosen = choose(results)
-    opts = {k: v for k, v in kwargs.items() if k not in ("progress", "until")}
+    opts = {k: v for k, v in kwargs.items() if k not in ("progress", "until", "notify")}
     s = setup(scenario, controller, seed=seed, **opts)
     if holdout == 0:
         return TuneResult(tuple(results), chosen, s.limits, None, None, (), None)
