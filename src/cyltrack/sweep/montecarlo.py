@@ -229,9 +229,7 @@ def summarize(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def _positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
-    return int(value)
+    return validation.integer(name, value, minimum=1)
 
 
 def resolve_scenario(scenario: Any) -> Any:
@@ -285,8 +283,7 @@ def plan(scenario: Any, n: int, *, controllers: Sequence[str] | None = None,
     sc = resolve_scenario(scenario)
     n = _positive_int("n", n)
     chunk = _positive_int("chunk", chunk)
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed: must be an integer >= 0, got {seed!r}")
+    validation.integer("seed", seed, minimum=0)
     if controllers is None:
         controllers = getattr(sc, "controllers", None) or DEFAULT_CONTROLLERS
     names = [controllers] if isinstance(controllers, str) else list(controllers)

@@ -85,7 +85,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numba import njit
 
-from cyltrack import control
+from cyltrack import control, validation
 from cyltrack.sweep import montecarlo as mc_mod
 from cyltrack.sweep.spec import VarySpec
 
@@ -564,9 +564,7 @@ def _complete(study: Any) -> list[Any]:
 
 
 def _check_trials(trials: Any) -> int:
-    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 0:
-        raise ValueError(f"trials: must be an integer >= 0, got {trials!r}")
-    return int(trials)
+    return validation.integer("trials", trials, minimum=0)
 
 
 @dataclass(frozen=True)
@@ -605,10 +603,7 @@ def setup(scenario: Any, controller: str, *, objective: str = "tip_rmse", mc: in
     """Validate a study's inputs (no simulation) and draw its tuning plants."""
     if objective not in OBJECTIVES:
         raise ValueError(f"objective: must be one of {list(OBJECTIVES)}, got {objective!r}")
-    if not (isinstance(divergence_value, int | float) and math.isfinite(divergence_value)
-            and divergence_value >= 0):
-        raise ValueError(f"divergence_value: must be a finite number >= 0, got "
-                         f"{divergence_value!r}")
+    divergence_value = validation.nonnegative("divergence_value", divergence_value)
     if constraints is not None and not isinstance(constraints, Constraints):
         raise ValueError(f"constraints: expected tuning.Constraints or None, got "
                          f"{type(constraints).__name__}")
@@ -679,8 +674,7 @@ def tune_study(scenario: Any, controller: str, *, trials: int = 20, objective: s
     s = setup(scenario, controller, objective=objective, mc=mc, vary=vary, seed=seed,
               duration=duration, constraints=constraints, space=space,
               divergence_value=divergence_value, max_bytes=max_bytes, **options)
-    if isinstance(replicate, bool) or not isinstance(replicate, int) or replicate < 0:
-        raise ValueError(f"replicate: must be an integer >= 0, got {replicate!r}")
+    replicate = validation.integer("replicate", replicate, minimum=0)
     if storage is None:
         Path(out).mkdir(parents=True, exist_ok=True)
         storage = f"sqlite:///{Path(out) / 'tune.db'}"
@@ -929,10 +923,8 @@ def tune_seeds(scenario: Any, controller: str, *, seeds: int = 3, holdout: int =
     trials), the best kept (:func:`choose`), then every replicate's result and the defaults
     evaluated on ``holdout`` held-out plants (0: none). Other keyword arguments as
     :func:`tune_study`."""
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise ValueError(f"seeds: must be an integer >= 1, got {seeds!r}")
-    if isinstance(holdout, bool) or not isinstance(holdout, int) or holdout < 0:
-        raise ValueError(f"holdout: must be an integer >= 0, got {holdout!r}")
+    seeds = validation.integer("seeds", seeds, minimum=1)
+    holdout = validation.integer("holdout", holdout, minimum=0)
     for key in ("study_name", "replicate"):
         if key in kwargs:
             raise ValueError(f"{key}: tune_seeds names and numbers its studies itself "
