@@ -5,7 +5,7 @@ is integrated by fixed-step RK4 with ``substeps`` steps per period."""
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -133,6 +133,9 @@ def _saturation(saturation: Any, plant: CylindricalArm) -> FloatArray:
 
 def _bounds(bounds: dict[str, float] | None) -> FloatArray:
     b = dict(DEFAULT_BOUNDS)
+    if bounds is not None and not isinstance(bounds, Mapping):
+        raise v.ArgumentTypeError(f"bounds: expected a dict of q, qd, tau bounds or None, got "
+                                  f"{bounds!r}")
     if bounds is not None:
         unknown = sorted(set(bounds) - set(b))
         if unknown:
@@ -175,6 +178,8 @@ def prepare(plant: CylindricalArm, controller: Controller | None, reference: Any
                                   f"{type(noise).__name__}")
     check_disturbances(disturbance)
     n = _grid(duration, dt_control)
+    if delay_steps > n:  # the engine keeps delay + 1 commands: a delay past the run is none
+        raise ValueError(f"delay_steps: must be <= the run's {n} periods, got {delay_steps}")
     duration, dt_control = float(duration), float(dt_control)
     check_size(n + 1, substeps, diag=0 if controller is None else len(controller.diag_names),
                noise=noise is not None, reference=reference, disturbance=disturbance)
