@@ -67,11 +67,12 @@ LIMITS: dict[str, Limit] = {
         "~10 ns each: at most some 20 s of sampling before the run starts"),
     "memory": Limit(
         4 * GIB, "bytes of the arrays a run (or a batch) samples and keeps",
-        "one process's share of a small machine (this one has 8 GB for 2 cores); a batch that "
-        "needs more runs in chunks or saves metrics only"),
+        "a share of a small shared machine (a 2-core box with 8-24 GB) one process may take; a "
+        "batch that needs more runs in chunks or saves metrics only"),
     "centres": Limit(
         10_000, "centres of a neural law's network (n_centres)",
-        "the shipped law uses 50; 10^4 centres cost ~50 µs a period, 50 times the 1 ms period"),
+        "the shipped law uses 50 (~5-9 ns a centre and period): 10^4 would cost 50-90 µs a "
+        "period"),
     "fuzzy_sets": Limit(
         1_000, "fuzzy sets per variable (n_sets)",
         "the rule table holds n² entries; the shipped law uses 7"),
