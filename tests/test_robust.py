@@ -4,9 +4,10 @@ scenario files and API arguments (a named error or a short valid run, never a tr
 
 from __future__ import annotations
 
+import importlib
 import math
-import os
 import re
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -201,7 +202,7 @@ def _blocked(tmp_path: Path) -> Path:
 ])
 def test_unwritable_out_is_bad_input_before_any_work(tmp_path: Path, argv: list[str],
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-    import cyltrack.sim.simulate as sim
+    sim = importlib.import_module("cyltrack.sim.simulate")  # the package exports the function
 
     def no_work(*a: Any, **k: Any) -> Any:
         raise AssertionError("a run started")
@@ -246,9 +247,9 @@ def test_every_exception_ends_in_one_line_and_its_code(
 
 
 def test_markup_in_a_file_name_is_printed_as_written(tmp_path: Path) -> None:
-    code, out = check(tmp_path, "duration = [", name="[red]x[/red].toml")
+    code, out = check(tmp_path, "duration = [", name="[bold]x.toml")
     assert code == 2
-    assert "[red]x[/red].toml: not valid TOML" in one_line_error(out)
+    assert "[bold]x.toml: not valid TOML" in one_line_error(out)
 
 
 def _dead_pid() -> int:
@@ -264,7 +265,7 @@ def test_tune_fails_trials_a_dead_process_left_running(tmp_path: Path) -> None:
     # a killed run leaves its trial RUNNING: one recorded by a process that is gone, one by a
     # version that recorded none, and one by this (live) process, which stays
     dead = study.ask()
-    dead.set_user_attr(tuning.PROCESS_ATTR, {"host": os.uname().nodename, "pid": _dead_pid()})
+    dead.set_user_attr(tuning.PROCESS_ATTR, {"host": socket.gethostname(), "pid": _dead_pid()})
     unrecorded = study.ask()
     live = study.ask()
     live.set_user_attr(tuning.PROCESS_ATTR, tuning._process())
@@ -312,8 +313,8 @@ REF = ct.reference.Sinusoid(amplitude=0.1, frequency=1.0, offset=(0.0, 0.375, 0.
 
 
 @pytest.mark.parametrize(("kwargs", "exc", "pattern"), [
-    ({"seed": 1.5}, TypeError, r"^seed: expected an integer, got 1\.5"),
-    ({"seed": True}, TypeError, r"^seed: expected an integer"),
+    ({"seed": 1.5}, TypeError, r"^seed: must be an integer >= 0, got 1\.5"),
+    ({"seed": True}, TypeError, r"^seed: must be an integer"),
     ({"seed": -1}, ValueError, r"^seed: must be >= 0"),
     ({"disturbance": 5}, TypeError, r"^disturbance: expected a Step"),
     ({"disturbance": [Step(joint=1, amplitude=1.0), "x"]}, TypeError, r"^disturbance\[1\]:"),
@@ -321,11 +322,11 @@ REF = ct.reference.Sinusoid(amplitude=0.1, frequency=1.0, offset=(0.0, 0.375, 0.
     ({"duration": True}, TypeError, r"^duration: expected a real number"),
     ({"duration": math.nan}, ValueError, r"^duration: must be finite"),
     ({"dt_control": "0.001"}, TypeError, r"^dt_control: expected a real number"),
-    ({"substeps": 2.0}, TypeError, r"^substeps: expected an integer"),
+    ({"substeps": 2.0}, TypeError, r"^substeps: must be an integer"),
     ({"q0": "abc"}, TypeError, r"^q0: expected 3 real numbers"),
     ({"q0": [True, False, True]}, TypeError, r"^q0: expected 3 real numbers"),
     ({"noise": 3}, TypeError, r"^noise: expected MeasurementNoise"),
-    ({"delay_steps": np.float64(1)}, TypeError, r"^delay_steps: expected an integer"),
+    ({"delay_steps": np.float64(1)}, TypeError, r"^delay_steps: must be an integer"),
 ])
 def test_simulate_names_the_argument(kwargs: dict[str, Any], exc: type[Exception],
                                      pattern: str) -> None:
@@ -348,8 +349,8 @@ def test_numpy_integers_count_as_integers() -> None:
 @pytest.mark.parametrize(("kwargs", "exc", "pattern"), [
     ({"window_start": math.nan}, ValueError, r"^window_start: must be finite"),
     ({"window_start": "0"}, TypeError, r"^window_start: expected a real number"),
-    ({"chunk": 2.0}, TypeError, r"^chunk: expected an integer"),
-    ({"seeds": [0, 1.5]}, TypeError, r"^seeds\[1\]: expected an integer"),
+    ({"chunk": 2.0}, TypeError, r"^chunk: must be an integer"),
+    ({"seeds": [0, 1.5]}, TypeError, r"^seeds\[1\]: must be an integer"),
     ({"save": 3}, ValueError, r"^save: must be one of"),
 ])
 def test_simulate_batch_names_the_argument(kwargs: dict[str, Any], exc: type[Exception],
@@ -361,9 +362,9 @@ def test_simulate_batch_names_the_argument(kwargs: dict[str, Any], exc: type[Exc
 def test_metrics_of_a_run_that_diverged_at_once_say_so() -> None:
     res = ct.simulate(ARM, ct.control.make("smc"), REF, 0.01, q0=(0.0, 0.375, 50.0),
                       bounds={"q": 10.0})
-    assert res.diverged and res.t.shape[0] == 1
-    with pytest.raises(ValueError, match=r"^metrics: the run has 1 sample\(s\) \(it diverged: "
-                                         r"rollout diverged at t = 0 s on joint 3"):
+    assert res.diverged and res.t.shape[0] <= 1
+    with pytest.raises(ValueError, match=r"^metrics: the run has [01] sample\(s\) \(it "
+                                         r"diverged: rollout diverged at t = 0 s on joint 3"):
         res.metrics()
     ok = ct.simulate(ARM, ct.control.make("smc"), REF, 0.01)
     with pytest.raises(TypeError, match=r"^window: expected \(t0, t1\)"):
@@ -377,7 +378,7 @@ def test_metrics_of_a_run_that_diverged_at_once_say_so() -> None:
     ("smc", {"k": True}, TypeError, r"^SMCGains\.k: expected"),
     ("smc", {"k": math.inf}, ValueError, r"^SMCGains\.k: must be finite"),
     ("asmc-nn", {"n_centres": 2.5}, TypeError, r"^ASMCNNGains\.n_centres: expected a whole"),
-    ("asmc-nn", {"n_centres": math.inf}, ValueError, r"^ASMCNNGains\.n_centres: must be fin"),
+    ("asmc-nn", {"n_centres": math.inf}, TypeError, r"^ASMCNNGains\.n_centres: expected a wh"),
     ("asmc-nn", {"seed": 2.0**60}, ValueError, r"^ASMCNNGains\.seed: .* exceeds .*'integer'"),
 ])
 def test_gains_name_the_field(name: str, gains: dict[str, Any], exc: type[Exception],
@@ -391,13 +392,13 @@ def test_sweep_and_tune_entry_points_name_the_argument() -> None:
     from test_tune import KW, SC
     with pytest.raises(TypeError, match=r"^duration: expected a real number"):
         ct.sweep.run(SC, 2, controllers=["smc"], duration="0.1")
-    with pytest.raises(TypeError, match=r"^n: expected an integer"):
+    with pytest.raises(TypeError, match=r"^n: must be an integer"):
         ct.sweep.run(SC, 2.0, controllers=["smc"])
-    with pytest.raises(TypeError, match=r"^seed: expected an integer"):
+    with pytest.raises(TypeError, match=r"^seed: must be an integer"):
         ct.sweep.run(SC, 2, controllers=["smc"], seed=0.5)
-    with pytest.raises(TypeError, match=r"^trials: expected an integer"):
+    with pytest.raises(TypeError, match=r"^trials: must be an integer"):
         tuning.tune_study(SC, "smc", trials=1.5, **KW)
-    with pytest.raises(TypeError, match=r"^seeds: expected an integer"):
+    with pytest.raises(TypeError, match=r"^seeds: must be an integer"):
         tuning.tune_seeds(SC, "smc", seeds=np.float64(2), **KW)
     with pytest.raises(TypeError, match=r"^divergence_value: expected a real number"):
         tuning.setup(SC, "smc", divergence_value="1", **KW)

@@ -130,12 +130,13 @@ def integer(name: str, value: Any, *, minimum: int | None = None,
             maximum: int | None = None, limit: str | None = None) -> int:
     """``value`` as an int (numpy integers too; no bool, float or str), within the bounds and
     ``LIMITS[limit]``."""
+    what = "an integer" + ("" if minimum is None else f" >= {minimum}")
     if not is_integer(value):
-        raise ArgumentTypeError(f"{name}: expected an integer, got {value!r} "
+        raise ArgumentTypeError(f"{name}: must be {what}, got {value!r} "
                                 f"({_type_name(value)})")
     n = int(value)
     if minimum is not None and n < minimum:
-        raise ValueError(f"{name}: must be >= {minimum}, got {n}")
+        raise ValueError(f"{name}: must be {what}, got {n}")
     if maximum is not None and n > maximum:
         raise ValueError(f"{name}: must be <= {maximum}, got {n}")
     if limit is not None:

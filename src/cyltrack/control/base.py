@@ -8,7 +8,6 @@ the law's ``diag`` outputs under the names in ``diag_names``.
 from __future__ import annotations
 
 import dataclasses
-import math
 import typing
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
@@ -112,8 +111,6 @@ class Gains:
                         or not isinstance(val, int | float | np.integer | np.floating)
                         or not float(val).is_integer()):
                     raise ArgumentTypeError(f"{where}: expected a whole number, got {val!r}")
-                if not math.isfinite(float(val)):
-                    raise ValueError(f"{where}: must be finite, got {val!r}")
                 within("integer", where, abs(float(val)))
                 if f.name in self._limits:
                     within(self._limits[f.name], where, float(val))

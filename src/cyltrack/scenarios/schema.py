@@ -7,6 +7,10 @@ is asked) and rejects NaN and ±inf. Cross-field constraints (``duration`` a who
 ArmParameters' own rules) are checked when the scenario is built
 (:mod:`cyltrack.scenarios.loader`), with the same one-line message form.
 
+Sizes (the run's periods, RK4 steps, multisine terms, noise sinusoids, harmonics, memory) are
+bounded by :data:`cyltrack.validation.LIMITS`, checked when the scenario is built, each error at
+the key to change.
+
 Units: rad and m for positions (θ1, q2, q3), N·m and N for forces, s for times, Hz for
 frequencies, kg for masses.
 
