@@ -29,7 +29,7 @@ from numba import get_num_threads
 from cyltrack import validation as v
 from cyltrack.control.base import Controller
 from cyltrack.model.arm import CylindricalArm
-from cyltrack.sim.disturbance import MeasurementNoise, sample_disturbances
+from cyltrack.sim.disturbance import MeasurementNoise, check_disturbances, sample_disturbances
 from cyltrack.sim.engine import (
     BATCH_METRICS,
     LANES,
@@ -119,6 +119,8 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         dists = list(disturbances)  # type: ignore[arg-type]
         if len(dists) != N:
             raise ValueError(f"disturbances: expected {N} (one per plant), got {len(dists)}")
+        for i, d in enumerate(dists):
+            check_disturbances(d, f"disturbances[{i}]")
         kwargs = {**kwargs, "disturbance": dists[0]}
     prep = prepare(plants[0], controller, reference, duration, nominal=nominal, seed=seeds_l[0],
                    **kwargs)

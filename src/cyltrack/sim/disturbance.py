@@ -183,19 +183,19 @@ class BandLimitedNoise(_Base):
 Disturbance = Step | Pulse | Sine | Ramp | BandLimitedNoise
 
 
-def check_disturbances(items: Any) -> list[Disturbance]:
+def check_disturbances(items: Any, name: str = "disturbance") -> list[Disturbance]:
     """``items`` (None, one disturbance or a sequence of them) as a list, or raise
-    :class:`~cyltrack.validation.ArgumentTypeError` naming the item."""
+    :class:`~cyltrack.validation.ArgumentTypeError` naming ``name`` or the item."""
     if items is None:
         return []
     if isinstance(items, _Base):
         return [items]  # type: ignore[list-item]
     if isinstance(items, str | bytes) or not isinstance(items, Sequence):
-        raise v.ArgumentTypeError(f"disturbance: expected a Step, Pulse, Sine, Ramp, "
-                                  f"BandLimitedNoise, a list of them or None, got {items!r}")
+        raise v.ArgumentTypeError(f"{name}: expected Step, Pulse, Sine, Ramp, BandLimitedNoise, "
+                                  f"a list of them or None, got {items!r}")
     for i, d in enumerate(items):
         if not isinstance(d, _Base):
-            raise v.ArgumentTypeError(f"disturbance[{i}]: expected Step, Pulse, Sine, Ramp or "
+            raise v.ArgumentTypeError(f"{name}[{i}]: expected Step, Pulse, Sine, Ramp or "
                                       f"BandLimitedNoise, got {type(d).__name__}")
     return list(items)
 
