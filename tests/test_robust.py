@@ -344,6 +344,10 @@ def test_numpy_integers_count_as_integers() -> None:
     batch = ct.simulate_batch([ARM] * 5, ct.control.make("smc"), REF, 0.01, chunk=np.int64(4),
                               seeds=[np.int64(k) for k in range(5)])
     assert batch.metrics is not None and batch.metrics.shape == (5, 9, 3)
+    kept = ct.simulate_batch([ARM] * 2, ct.control.make("smc"), REF, 0.01, save="both")
+    assert kept.result(np.int64(1)).t.shape == (11,)
+    with pytest.raises(TypeError, match=r"^i: must be an integer, got 1\.5"):
+        kept.result(1.5)
 
 
 @pytest.mark.parametrize(("kwargs", "exc", "pattern"), [

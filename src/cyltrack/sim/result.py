@@ -264,6 +264,7 @@ class BatchResult:
         if self.trajectories is None or self.diag is None:
             raise ValueError("result: the batch kept no trajectories; run it with "
                              "save='trajectory' or save='both'")
+        i = v.integer("i", i)
         if not 0 <= i < len(self):
             raise ValueError(f"result: rollout must lie in [0, {len(self)}), got {i}")
         rows = int(self.status[i, 0])
