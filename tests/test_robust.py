@@ -315,7 +315,7 @@ REF = ct.reference.Sinusoid(amplitude=0.1, frequency=1.0, offset=(0.0, 0.375, 0.
 @pytest.mark.parametrize(("kwargs", "exc", "pattern"), [
     ({"seed": 1.5}, TypeError, r"^seed: must be an integer >= 0, got 1\.5"),
     ({"seed": True}, TypeError, r"^seed: must be an integer"),
-    ({"seed": -1}, ValueError, r"^seed: must be >= 0"),
+    ({"seed": -1}, ValueError, r"^seed: must be an integer >= 0, got -1"),
     ({"disturbance": 5}, TypeError, r"^disturbance: expected Step, Pulse"),
     ({"disturbance": [Step(joint=1, amplitude=1.0), "x"]}, TypeError, r"^disturbance\[1\]:"),
     ({"duration": "1.0"}, TypeError, r"^duration: expected a real number, got '1\.0'"),
