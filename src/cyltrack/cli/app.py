@@ -41,13 +41,17 @@ def error(msg: str, code: int = BAD_INPUT, label: str = "error") -> typer.Exit:
 
 
 def writable(name: str, path: Path) -> Path:
-    """Check, before any work, that directory ``path`` can be created (if missing) and written;
-    else bad input naming the option. The directory is created (it is where the outputs go)."""
+    """Check, before any work, that directory ``path`` can be written, or created where it is
+    missing: its nearest existing ancestor must be a directory that takes a file (tried with a
+    temporary file, which is removed; nothing else is created). Else bad input naming the
+    option."""
     try:
-        if path.exists() and not path.is_dir():
-            raise NotADirectoryError(f"{path} exists and is not a directory")
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path, prefix=".cyltrack-write-check-"):
+        base = path.absolute()
+        while not base.exists() and base != base.parent:
+            base = base.parent
+        if not base.is_dir():
+            raise NotADirectoryError(f"{base} is not a directory")
+        with tempfile.NamedTemporaryFile(dir=base, prefix=".cyltrack-write-check-"):
             pass
     except OSError as exc:
         raise error(f"{name}: cannot write to {str(path)!r}: "

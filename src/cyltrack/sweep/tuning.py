@@ -603,7 +603,10 @@ def setup(scenario: Any, controller: str, *, objective: str = "tip_rmse", mc: in
     """Validate a study's inputs (no simulation) and draw its tuning plants."""
     if objective not in OBJECTIVES:
         raise ValueError(f"objective: must be one of {list(OBJECTIVES)}, got {objective!r}")
-    divergence_value = validation.nonnegative("divergence_value", divergence_value)
+    dv = validation.real("divergence_value", divergence_value)
+    if not (math.isfinite(dv) and dv >= 0):
+        raise ValueError(f"divergence_value: must be a finite number >= 0, got "
+                         f"{divergence_value!r}")
     if constraints is not None and not isinstance(constraints, Constraints):
         raise ValueError(f"constraints: expected tuning.Constraints or None, got "
                          f"{type(constraints).__name__}")
