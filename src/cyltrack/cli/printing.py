@@ -47,6 +47,8 @@ from cyltrack.cli.app import (
     console,
     controller_names,
     controllers_option,
+    error,
+    writable,
 )
 from cyltrack.metrics import METRIC_NAMES
 from cyltrack.model.arm import CylindricalArm
@@ -178,8 +180,7 @@ def write_figures(job: PrintJob, tracked: dict[str, Tracked], out: Path, *, fram
 
 
 def _bad(msg: str) -> typer.Exit:
-    console.print(f"[red]error:[/red] {escape(msg)}", markup=True, highlight=False)
-    return typer.Exit(2)
+    return error(msg)
 
 
 def _numbers(name: str, spec: str | None, unit: str) -> tuple[float, float, float] | None:
@@ -276,6 +277,7 @@ def print_gcode(
             raise ValueError(f"rotation: must be finite, got {rotation}")
         rot = math.radians(rotation)
         placement = None if off is None else Placement(off, rot)
+        writable("out", out)
         t0 = time.perf_counter()
         job = prepare_job(file, layers=None if layers is None else parse_layers(layers),
                           moves=moves, window=None if window is None else parse_window(window),

@@ -18,9 +18,10 @@ Both ``reproduce`` and ``run`` write into ``--out`` (default ``cyltrack-out``)::
 
 where ``<slug>`` is the id with ``/`` → ``_`` and ``@`` → ``-v`` (``paper_constant-v1``).
 
-Exit codes: 0 ok; 1 a run diverged (every output is still written); 2 bad input (unknown
-scenario or controller, an invalid scenario file: the message names the file, key and
-constraint, and nothing runs).
+Exit codes (:data:`cyltrack.cli.app.EXIT_CODES`): 0 ok; 1 a run diverged (every output is still
+written); 2 bad input (unknown scenario or controller, an invalid scenario file: the message
+names the file, key and constraint; an --out that cannot be written; nothing runs); 3 failed
+while running (one line says why); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import typer
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 import cyltrack
@@ -45,6 +47,8 @@ from cyltrack.cli.app import (
     console,
     controller_names,
     controllers_option,
+    error,
+    writable,
 )
 from cyltrack.model.paper import PaperArm, paper_sinusoid
 from cyltrack.sim.result import Result
@@ -68,8 +72,7 @@ Runs = dict[str, tuple["Scenario", dict[str, Result]]]
 
 
 def _bad(msg: str) -> typer.Exit:
-    console.print(f"[red]error:[/red] {msg}", highlight=False, soft_wrap=True)
-    return typer.Exit(2)
+    return error(msg)
 
 
 def _check_controllers(names: list[str]) -> None:
@@ -77,12 +80,17 @@ def _check_controllers(names: list[str]) -> None:
         control.resolve(c)  # cyltrack's, registered, an entry point or module:Class
 
 
-def _resolve(specs: list[str], duration: float | None) -> list[Scenario]:
+def _resolve(specs: list[str], duration: float | None,
+             ctrls: list[str] | None = None) -> list[Scenario]:
+    """The scenarios, each checked as a run with ``ctrls`` (else its own list, else the
+    defaults) would check it (``Scenario.check``): bad input is found before any work."""
     from cyltrack import scenarios
     out = []
     for s in specs:
         sc = scenarios.resolve(s)
-        out.append(sc.with_duration(duration) if duration is not None else sc)
+        sc = sc.with_duration(duration) if duration is not None else sc
+        sc.check(ctrls or list(sc.controllers or DEFAULT_CONTROLLERS))
+        out.append(sc)
     return out
 
 
@@ -97,7 +105,7 @@ def simulate_all(scs: list[Scenario], ctrls: list[str] | None) -> Runs:
     with Progress(*columns, console=console, transient=False) as progress:
         task = progress.add_task("simulating", total=len(jobs))
         for sc, name in jobs:
-            progress.update(task, description=f"{sc.id} · {name}")
+            progress.update(task, description=escape(f"{sc.id} · {name}"))
             res = sc.simulate(name)
             runs.setdefault(sc.id, (sc, {}))[1][name] = res
             progress.advance(task)
@@ -123,7 +131,7 @@ def simulate_paired(runs: Runs, samples: int, seed: int,
     with Progress(*columns, console=console, transient=False) as progress:
         task = progress.add_task(what, total=len(todo))
         for sc_id, sc, names in todo:
-            progress.update(task, description=f"{sc_id} · {samples} {what}")
+            progress.update(task, description=escape(f"{sc_id} · {samples} {what}"))
             gains = {k: v for k, v in sc.gains.items() if k in names}
             if tuned is not None:
                 gains.update(tuned[sc_id])
@@ -335,11 +343,11 @@ def _finish(runs: Runs, out: Path, *, audit: bool, demo: bool = False, pngs: boo
             extra_divergence: bool = False) -> None:
     wrote = [*(o for o in OUTPUTS if pngs or o != "figures/"), *(["audit/"] if audit else []),
              *(["print/"] if demo else [])]
-    console.print(f"wrote {out}/: {', '.join(wrote)}", highlight=False)
+    console.print(f"wrote {out}/: {', '.join(wrote)}", highlight=False, markup=False)
     div = _diverged(runs)
     if div or extra_divergence:
         for line in div:
-            console.print(f"[yellow]diverged:[/yellow] {line}", highlight=False)
+            console.print(f"[yellow]diverged:[/yellow] {escape(line)}", highlight=False)
         raise typer.Exit(1)
 
 
@@ -382,18 +390,20 @@ def reproduce(
     figures/, audit/, print/ (a G-code part tracked by each controller) and report.html
     into OUT.
 
-    Exit codes: 0 ok, 1 a run diverged (outputs still written), 2 bad input.
+    Exit codes: 0 ok, 1 a run diverged (outputs still written), 2 bad input, 3 failed while
+    running, 130 interrupted.
     """
     from cyltrack import scenarios
     ids = list(scenario) if scenario else list(scenarios.PAPER)
     ctrls = controller_names(controller) or list(DEFAULT_CONTROLLERS)
     try:
         _check_controllers(ctrls)
-        scs = _resolve(ids, duration)
+        scs = _resolve(ids, duration, ctrls)
     except ValueError as exc:
         raise _bad(str(exc)) from None
     if gcode is not None and not gcode.is_file():
         raise _bad(f"gcode: no such file {str(gcode)!r}")
+    writable("out", out)
     runs = simulate_all(scs, ctrls)
     printing, print_diverged = None, False
     if demo:
@@ -430,16 +440,18 @@ def run(
     """Run one scenario with the given controllers; write the same files as reproduce (the
     PNG figures only with --figures: report.html has them, interactive).
 
-    Exit codes: 0 ok, 1 a run diverged (outputs still written), 2 bad input.
+    Exit codes: 0 ok, 1 a run diverged (outputs still written), 2 bad input, 3 failed while
+    running, 130 interrupted.
     """
     try:
         named = controller_names(controller)
         if named:
             _check_controllers(named)
-        (sc,) = _resolve([scenario], duration)
+        (sc,) = _resolve([scenario], duration, named)
     except ValueError as exc:
         raise _bad(str(exc)) from None
     ctrls = named or list(sc.controllers or DEFAULT_CONTROLLERS)
+    writable("out", out)
     runs = simulate_all([sc], ctrls)
     df, _ = write_outputs(runs, out, controllers=ctrls, command=_command(), audit=audit,
                           pngs=pngs,
@@ -447,7 +459,7 @@ def run(
     for table in cli_tables.metrics_tables(df):
         console.print(table)
     for line in network_lines(runs):
-        console.print(line, highlight=False, soft_wrap=True)
+        console.print(line, highlight=False, soft_wrap=True, markup=False)
     _finish(runs, out, audit=audit, pngs=pngs)
 
 
@@ -475,7 +487,7 @@ def list_scenarios(
     """List the shipped scenario ids, one per line.
 
     Exit codes: 0 ok, 2 a file given to --check is invalid (the message names file, key and
-    constraint).
+    constraint; --check makes every check `run` makes, the resource limits included).
     """
     from cyltrack import scenarios
     from cyltrack.scenarios import ScenarioError
@@ -485,7 +497,8 @@ def list_scenarios(
     if check:
         for p in check:
             try:
-                scenarios.load(p)
+                sc = scenarios.load(p)
+                sc.check(list(sc.controllers or DEFAULT_CONTROLLERS))
             except ScenarioError as exc:
                 raise _bad(str(exc)) from None
             typer.echo(f"{p}: ok")
@@ -498,11 +511,11 @@ def list_scenarios(
 def audit(out: Annotated[Path, typer.Option(help="output directory")] = Path(OUT) / "audit",
           ) -> None:
     """Check the printed model and laws; write audit.csv, audit.md and figures into OUT."""
-    df, _ = write_audit(out)
+    df, _ = write_audit(writable("out", out))
     for r in df.itertuples():
-        console.print(f"- {r.defect}: {r.measured}", highlight=False)
+        console.print(f"- {r.defect}: {r.measured}", highlight=False, markup=False)
     console.print(f"wrote {out}/audit.csv, audit.md, audit_printed_model.png, "
-                  f"audit_printed_laws.png", highlight=False)
+                  f"audit_printed_laws.png", highlight=False, markup=False)
 
 
 def _command() -> str:

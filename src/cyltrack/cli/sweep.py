@@ -6,10 +6,12 @@ summary.csv (see :mod:`cyltrack.sweep.montecarlo`) and figures/rmse_cdf.png,
 figures/distributions.png. ``tune`` runs constrained studies (:mod:`cyltrack.sweep.tuning`),
 judges the result on held-out plants, says when the defaults beat it, and prints the kept gains
 as a TOML table for a scenario file. ``benchmark`` writes the files of
-:mod:`cyltrack.sweep.benchmark`. Exit codes: 0 ok (diverged rollouts are results), 2 bad input,
-130 interrupted, 75 the Dask cluster was lost mid-run (EX_TEMPFAIL of sysexits.h: retry later);
-in both cases a sweep keeps its finished chunks, a benchmark its studies and evaluations: run the
-same command again to resume.
+:mod:`cyltrack.sweep.benchmark`. Exit codes (:data:`cyltrack.cli.app.EXIT_CODES`): 0 ok
+(diverged rollouts are results), 2 bad input (an --out that cannot be written too), 3 failed
+while running, 75 the Dask cluster was lost mid-run (EX_TEMPFAIL of sysexits.h: retry later),
+130 interrupted (in both cases a sweep keeps its finished chunks, a tune its finished trials,
+the running one marked failed, a benchmark its studies and evaluations; run the same command
+again to resume).
 """
 
 from __future__ import annotations
@@ -18,24 +20,33 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 
 from cyltrack.cli import tables as cli_tables
-from cyltrack.cli.app import OUT, app, console, controller_names, controllers_option
+from cyltrack.cli.app import (
+    CLUSTER_LOST,
+    INTERRUPTED,
+    OUT,
+    app,
+    console,
+    controller_names,
+    controllers_option,
+    error,
+    writable,
+)
 from cyltrack.sweep.executors import ClusterLostError
 
 
 def _bad(msg: str) -> typer.Exit:
-    console.print(f"[red]error:[/red] {msg}")
-    return typer.Exit(2)
+    return error(msg)
 
 
 #: exit code when the cluster went away mid-run (sysexits.h EX_TEMPFAIL: try again later)
-EXIT_CLUSTER_LOST = 75
+EXIT_CLUSTER_LOST = CLUSTER_LOST
 
 
 def _lost(exc: Exception) -> typer.Exit:
-    console.print(f"[red]cluster lost:[/red] {exc}")
-    return typer.Exit(EXIT_CLUSTER_LOST)
+    return error(str(exc), CLUSTER_LOST, "cluster lost")
 
 
 @app.command()
@@ -70,6 +81,7 @@ def sweep(
     from cyltrack import sweep as sw
 
     out_dir = out if out is not None else Path(OUT) / "sweep" / scenario.replace("/", "_")
+    writable("out", out_dir)
     with Progress("[progress.description]{task.description}", BarColumn(),
                   MofNCompleteColumn(), TimeRemainingColumn(), console=console) as bar:
         task = bar.add_task(f"rollouts (chunks of {chunk})", total=None)
@@ -92,9 +104,8 @@ def sweep(
         except KeyboardInterrupt:
             bar.stop()
             kept = len(list((out_dir / "chunks").glob("*/*.parquet")))
-            console.print(f"[yellow]interrupted:[/yellow] {kept} finished chunk(s) kept in "
-                          f"{out_dir}; run the same command again to resume")
-            raise typer.Exit(130) from None
+            raise error(f"{kept} finished chunk(s) kept in {out_dir}; run the same command "
+                        f"again to resume", INTERRUPTED, "interrupted") from None
     summary = sw.summarize(df)
     console.print(cli_tables.sweep_table(f"{scenario}: {n} rollouts per controller", summary))
     if plots:
@@ -102,7 +113,7 @@ def sweep(
 
         plot_sweep(df, out_dir / "figures")
     console.print(f"wrote {out_dir}/rollouts.parquet, rollouts.csv, summary.csv"
-                  + (", figures/" if plots else ""))
+                  + (", figures/" if plots else ""), markup=False)
 
 
 def _bounds(name: str, text: str | None) -> float | tuple[float, ...] | None:
@@ -129,6 +140,10 @@ def _constraints(tau_max: str | None, tv_max: str | None, bandwidth: float,
                                   peak_from=peak_from)
     except ValueError as exc:
         raise _bad(str(exc)) from None
+
+
+def _notify(message: str) -> None:
+    console.print(f"[yellow]note:[/yellow] {escape(message)}", highlight=False, soft_wrap=True)
 
 
 def _worst_constraint(values: tuple[float, ...]) -> str:
@@ -185,21 +200,29 @@ def tune(
                    + ", ".join(names))
     (controller_name,) = names
     cons = _constraints(tau_max, tv_max, bandwidth, peak_from)
+    if storage is None:
+        writable("out", out)
+    where = storage or f"sqlite:///{out / 'tune.db'}"
     try:
-        with console.status(f"tuning {controller_name} on {scenario} ({seeds} × {trials} trials, "
-                            f"{mc} plants each; {holdout} held-out plants)"):
+        with console.status(escape(f"tuning {controller_name} on {scenario} ({seeds} × "
+                                   f"{trials} trials, {mc} plants each; {holdout} held-out "
+                                   f"plants)")):
             res = tuning.tune_seeds(scenario, controller_name, seeds=seeds, holdout=holdout,
                                     trials=trials, objective=objective, mc=mc, vary=vary,
                                     seed=seed, duration=duration, storage=storage, out=out,
-                                    constraints=cons)
+                                    constraints=cons, notify=_notify)
     except ValueError as exc:
         raise _bad(str(exc)) from None
+    except KeyboardInterrupt:
+        raise error(f"the running trial is marked failed and every finished one is kept in "
+                    f"{where}; run the same command again to resume", INTERRUPTED,
+                    "interrupted") from None
     unit = "m" if objective == "tip_rmse" else "SI"
     c = res.chosen
     for r in res.studies:
         state = ("feasible" if r.feasible else
                  f"[red]INFEASIBLE[/red] (worst {_worst_constraint(r.constraints)})")
-        console.print(f"study {r.study_name!r}: {r.trials} trials; kept #{r.number}, "
+        console.print(f"study {escape(repr(r.study_name))}: {r.trials} trials; kept #{r.number}, "
                       f"J = {r.value:.5g} {unit}, {state}")
     dstate = ("feasible" if c.defaults_feasible else
               f"infeasible (worst {_worst_constraint(c.defaults_constraints)})")
@@ -306,6 +329,7 @@ def benchmark(
         raise _bad(str(exc)) from None
     cons = _constraints(tau_max, tv_max, bandwidth, peak_from)
     out_dir = out if out is not None else Path(OUT) / "benchmark" / scenario.replace("/", "_")
+    writable("out", out_dir)
     console.print(f"budget: {budget.describe()}"
                   + ("; sampled-data grid dt = 1, 0.5, 0.1 ms × delay 0, 1, 2" if robustness
                      else ""))
@@ -334,24 +358,24 @@ def benchmark(
             raise _lost(exc) from None
         except KeyboardInterrupt:
             bar.stop()
-            console.print(f"[yellow]interrupted:[/yellow] finished trials and evaluations are "
-                          f"kept in {out_dir}; run the same command again to resume")
-            raise typer.Exit(130) from None
+            raise error(f"finished trials and evaluations are kept in {out_dir}; run the same "
+                        f"command again to resume", INTERRUPTED, "interrupted") from None
     unit = "m" if objective == "tip_rmse" else "SI"
     for table in cli_tables.league_tables(f"{scenario}: {budget.describe()}", res.league,
                                           res.reference, unit):
         console.print(table)
     better = list(res.league.loc[res.league.defaults_better, "controller"])
     if better:
-        console.print(f"[yellow]the defaults beat the tuned set for:[/yellow] {', '.join(better)}")
+        console.print(f"[yellow]the defaults beat the tuned set for:[/yellow] "
+                      f"{escape(', '.join(better))}")
     infeasible = list(res.league.loc[~res.league.tuned_feasible, "controller"])
     if infeasible:
-        console.print(f"[red]no feasible gain set found for:[/red] {', '.join(infeasible)}")
+        console.print(f"[red]no feasible gain set found for:[/red] {escape(', '.join(infeasible))}")
     none = list(res.league.loc[res.league.kept == "none", "controller"])
     if none:
         console.print(f"[red]no gain set kept (none met every bound on the held-out plants) "
-                      f"for:[/red] {', '.join(none)}")
+                      f"for:[/red] {escape(', '.join(none))}")
     console.print(f"wrote {out_dir}/league.csv, league.md, trials.csv, gains.toml"
                   + (", robustness.csv, robustness.md" if robustness else "")
                   + (", figures/" if plots else "")
-                  + f" in {time.perf_counter() - t0:.0f} s")
+                  + f" in {time.perf_counter() - t0:.0f} s", markup=False)

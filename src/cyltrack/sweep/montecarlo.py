@@ -45,7 +45,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from cyltrack import control
+from cyltrack import control, validation
 from cyltrack.sim.batch import BATCH_METRICS, simulate_batch
 from cyltrack.sim.disturbance import MeasurementNoise
 from cyltrack.sweep import executors as ex
@@ -236,9 +236,7 @@ def summarize(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def _positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ValueError(f"{name}: must be an integer >= 1, got {value!r}")
-    return int(value)
+    return validation.integer(name, value, minimum=1)
 
 
 def resolve_scenario(scenario: Any) -> Any:
@@ -292,8 +290,7 @@ def plan(scenario: Any, n: int, *, controllers: Sequence[str] | None = None,
     sc = resolve_scenario(scenario)
     n = _positive_int("n", n)
     chunk = _positive_int("chunk", chunk)
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed: must be an integer >= 0, got {seed!r}")
+    validation.integer("seed", seed, minimum=0)
     if controllers is None:
         controllers = getattr(sc, "controllers", None) or DEFAULT_CONTROLLERS
     names = [controllers] if isinstance(controllers, str) else list(controllers)
@@ -309,9 +306,7 @@ def plan(scenario: Any, n: int, *, controllers: Sequence[str] | None = None,
         raise ValueError(f"gains: given for controller(s) {unknown} not in the sweep {names}")
     for name in names:
         control.make(name, **dict(gains.get(name, {})))  # unknown names / bad gains raise here
-    dur = float(sc.duration if duration is None else duration)
-    if not math.isfinite(dur) or dur <= 0:
-        raise ValueError(f"duration: must be > 0, got {duration!r}")
+    dur = validation.positive("duration", sc.duration if duration is None else duration)
     spec = resolve_spec(sc, vary)
     w0 = window_start(sc, dur)
     opts = dict(options or {})
