@@ -97,8 +97,10 @@ def test_run_writes_pngs_only_when_asked_and_the_report_always(tmp_path: Path) -
     assert res.exit_code == 0, res.output
     assert not (out / "figures").exists() and "figures/" not in res.output
     page = (out / "report.html").read_text()
-    # the three figures of one controller, their traces as base64 float32 typed arrays
-    assert page.count('class="figure"') == 3 and '"dtype":"f4"' in page
+    # the scenario's three figures, their traces as base64 float32 typed arrays
+    for kind in ("response", "error", "torque"):
+        assert f'id="fig-paper_constant-v1_{kind}"' in page, kind
+    assert '"dtype":"f4"' in page
 
 
 def test_run_accepts_a_toml_path(tmp_path: Path) -> None:

@@ -292,7 +292,7 @@ def test_tune_ctrl_c_marks_the_trial_failed_and_exits_130(
 
     monkeypatch.setattr(tuning.Setup, "evaluate", interrupt)
     argv = ["tune", "physical/sinusoid", "--controller", "smc", "--trials", "2", "--mc", "2",
-            "--seeds", "1", "--holdout", "0", "--duration", "0.05", "--out", str(tmp_path)]
+            "--seeds", "1", "--holdout", "0", "--duration", "0.15", "--out", str(tmp_path)]
     res = runner.invoke(app, argv)
     assert res.exit_code == 130
     line = one_line_error(res.output)
