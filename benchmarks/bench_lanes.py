@@ -36,10 +36,10 @@ def group_engine(L: int) -> Callable[..., None]:
         return compiled(engine.rollout_group)  # type: ignore[no-any-return]
 
     def group(law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale,  # type: ignore[no-untyped-def]
-              noise, tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec,
+              noise, limits, delay, q0, qd0, nd, w0, out_metrics, status, events, rec,
               rec_diag):
         _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale,
-             noise, tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec,
+             noise, limits, delay, q0, qd0, nd, w0, out_metrics, status, events, rec,
              rec_diag)
 
     return njit(ENGINE_SIGNATURE, error_model="numpy")(group)  # type: ignore[no-any-return]
@@ -56,6 +56,8 @@ def runner(L: int, law: str, substeps: int, metrics: bool) -> Callable[[], None]
     nd = len(ctrl.diag_names)
     out = np.empty((L if metrics else 0, 9, 3))
     status = np.empty((L, 4), dtype=np.int64)
+    events = np.zeros((L, 3, 3))
+    limits = np.stack([prep.limits] * L)
     noise = (np.zeros((0, n1, 3)),) * 2
     rec = (np.zeros((0, n1, 3)),) * 4
     rec_diag = np.zeros((0, n1, nd))
@@ -67,8 +69,8 @@ def runner(L: int, law: str, substeps: int, metrics: bool) -> Callable[[], None]
         state[:] = state0
         eng(fn, P, 0, L, p_model, gains, state, prep.dt, prep.substeps,
             (prep.Qd, prep.Qdd, prep.Qddd), np.ascontiguousarray(prep.D[None]), np.ones((L, 3)),
-            noise, prep.tau_limit, prep.delay, prep.q0, prep.qd0, prep.bounds, nd, 0, out,
-            status, rec, rec_diag)
+            noise, limits, prep.delay, prep.q0, prep.qd0, nd, 0, out, status, events, rec,
+            rec_diag)
 
     run()  # compiles, or loads from the cache
     return run

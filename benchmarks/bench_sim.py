@@ -87,8 +87,8 @@ def plain_rollout(arm: ct.CylindricalArm, law: str, n_steps: int) -> np.ndarray:
 
 
 @njit(parallel=True, cache=True)
-def plain_prange(law, P, p_model, gains, state0, dt, substeps, ref, D, tau_limit, delay, q0,
-                 qd0, bounds, nd, out):  # type: ignore[no-untyped-def]
+def plain_prange(law, P, p_model, gains, state0, dt, substeps, ref, D, limits, delay, q0,
+                 qd0, nd, out):  # type: ignore[no-untyped-def]
     """The plain batch: a prange over rollouts, each the one-lane engine into its own
     trajectory buffers, then its metrics: the reference the lanes are timed against (and must
     equal)."""
@@ -100,11 +100,12 @@ def plain_prange(law, P, p_model, gains, state0, dt, substeps, ref, D, tau_limit
                np.empty((1, n1, 3)))
         diag = np.empty((1, n1, nd))
         status = np.zeros((1, 4), dtype=np.int64)
+        events = np.zeros((1, 3, 3))
         state = aligned_rows(1, state0.shape[0])  # as the engine's, on a cache line
         state[0, :] = state0
         rollout_one(law, P[i:i + 1], 0, 1, p_model, gains, state, dt, substeps, ref, D, one,
-                    (none, none), tau_limit, delay, q0, qd0, bounds, nd, 0, np.zeros((0, 9, 3)),
-                    status, rec, diag)
+                    (none, none), limits[i:i + 1], delay, q0, qd0, nd, 0, np.zeros((0, 9, 3)),
+                    status, events, rec, diag)
         trajectory_metrics(dt, 0, rec[0][0], ref[0], rec[2][0], out[i])
 
 
@@ -115,9 +116,16 @@ def plain_batch(plants: list[ct.CylindricalArm], ctrl: ct.control.Controller,
     state0 = np.ascontiguousarray(ctrl.initial_state(arm.params, DT), dtype=np.float64)
     plain_prange(ctrl.law, np.stack([p.pack() for p in plants]), arm.pack().copy(),
                  ctrl.gains.pack(), state0, prep.dt, prep.substeps,
-                 (prep.Qd, prep.Qdd, prep.Qddd), prep.D[None], prep.tau_limit, prep.delay,
-                 prep.q0, prep.qd0, prep.bounds, len(ctrl.diag_names), out)
+                 (prep.Qd, prep.Qdd, prep.Qddd), prep.D[None],
+                 np.stack([prep.limits_for(p, arm) for p in plants]), prep.delay, prep.q0,
+                 prep.qd0, len(ctrl.diag_names), out)
     return out
+
+
+def old_bounds(b: np.ndarray) -> np.ndarray:
+    """The old loop's symmetric bounds (9,), |q|, |q̇|, |τ|, from the engine's (12,): the larger
+    side of q's (the trajectory is the same while no bound is met)."""
+    return np.concatenate([np.maximum(-b[0:3], b[3:6]), b[6:9], b[9:12]])
 
 
 def old_loop(arm: ct.CylindricalArm, ctrl: ct.control.Controller, prep) -> np.ndarray:  # type: ignore[no-untyped-def]
@@ -132,7 +140,8 @@ def old_loop(arm: ct.CylindricalArm, ctrl: ct.control.Controller, prep) -> np.nd
     none = np.zeros((0, 3))
     rollout_core(ctrl.law, arm.pack().copy(), arm.pack().copy(), ctrl.gains.pack(), state,
                  prep.dt, prep.substeps, prep.Qd, prep.Qdd, prep.Qddd, prep.D, none, none,
-                 prep.tau_limit, prep.delay, prep.q0, prep.qd0, prep.bounds, *outs, diag,
+                 prep.tau_limit, prep.delay, prep.q0, prep.qd0, old_bounds(prep.bounds), *outs,
+                 diag,
                  status)
     return outs[0]
 

@@ -92,7 +92,9 @@ class TrackingEnv(gymnasium.Env):
             if lvl is not None:
                 (nq if key == "noise_q" else nqd)[:] = np.maximum(
                     nq if key == "noise_q" else nqd, 10.0 * lvl)
-        bq, bqd = prep.bounds[0:3] + nq, prep.bounds[3:6] + nqd
+        b = prep.bounds  # q_lo, q_hi, |q̇| max, |τ| max
+        bq = np.maximum(np.abs(b[0:3]), np.abs(b[3:6])) + nq
+        bqd = b[6:9] + nqd
         return 2.0 * np.concatenate([rq + bq, rqd + bqd, bq, bqd, rq, rqd, rqdd]) + 1.0
 
     # -- an episode ---------------------------------------------------------------------------
@@ -193,10 +195,10 @@ class TrackingEnv(gymnasium.Env):
             if not (math.isfinite(x[j]) and math.isfinite(x[3 + j])):
                 bad = (j + 1, REASONS[1])
                 break
-            if abs(x[j]) > b[j]:
+            if not b[j] <= x[j] <= b[3 + j]:
                 bad = (j + 1, REASONS[2])
                 break
-            if abs(x[3 + j]) > b[3 + j]:
+            if abs(x[3 + j]) > b[6 + j]:
                 bad = (j + 1, REASONS[3])
                 break
         if bad is not None:

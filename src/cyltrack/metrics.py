@@ -66,6 +66,9 @@ __all__ = [
     "iae",
     "ise",
     "itae",
+    "limit_depth",
+    "limit_excursion",
+    "limit_fraction",
     "mae",
     "max_abs_error",
     "overshoot",
@@ -95,6 +98,8 @@ METRIC_NAMES: Final[tuple[str, ...]] = (
     "peak_tau",
     "chattering",
     "saturation_fraction",
+    "limit_depth",
+    "limit_fraction",
 )
 """The keys of :func:`summary`, in order."""
 
@@ -114,6 +119,8 @@ UNITS: Final[dict[str, str]] = {
     "peak_tau": "N·m, N, N",
     "chattering": "N·m/s, N/s, N/s",
     "saturation_fraction": "1",
+    "limit_depth": "rad, m, m",
+    "limit_fraction": "1",
 }
 """SI unit of each metric of :func:`summary`. Where the joints differ (θ1 in rad and N·m; q2, q3 in
 m and N) the string lists joints 1, 2, 3 separated by ", "; otherwise it is one unit for all."""
@@ -601,6 +608,32 @@ def saturation_fraction(
     return _result(np.mean(at_limit, axis=0), scalar)
 
 
+def limit_excursion(q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike) -> FloatArray:
+    """How far each sample lies outside the joint limits, ``max(q_min − q, q − q_max)``: > 0
+    outside, ≤ 0 inside (the same subtraction as the engine's joint-limit events, so a count or
+    a maximum over it equals theirs bit for bit). ``q`` (N, c), limits per channel."""
+    qq = np.asarray(q, dtype=np.float64)
+    c = qq.shape[1]
+    lo = _per_channel("q_min", q_min, c)
+    hi = _per_channel("q_max", q_max, c)
+    return np.asarray(np.maximum(lo[None, :] - qq, qq - hi[None, :]))
+
+
+def limit_depth(t: ArrayLike, q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike, *,
+                window: Window = None) -> FloatArray:
+    """The deepest excursion beyond the joint limits over the window, ``max(0, max_k
+    limit_excursion)`` (rad, m; 0 where the joint stayed within them)."""
+    _, (qq,), scalar = _prepare(t, {"q": q}, window)
+    return _result(np.max(limit_excursion(qq, q_min, q_max), axis=0, initial=0.0), scalar)
+
+
+def limit_fraction(t: ArrayLike, q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike, *,
+                   window: Window = None) -> FloatArray:
+    """The share of the window's samples outside the joint limits (dimensionless, [0, 1])."""
+    _, (qq,), scalar = _prepare(t, {"q": q}, window)
+    return _result(np.mean(limit_excursion(qq, q_min, q_max) > 0.0, axis=0), scalar)
+
+
 # --------------------------------------------------------------------------------------------
 # summary
 # --------------------------------------------------------------------------------------------
@@ -615,6 +648,8 @@ def summary(
     q_d: ArrayLike | None = None,
     q0: ArrayLike | None = None,
     tau_max: ArrayLike | None = None,
+    q_min: ArrayLike | None = None,
+    q_max: ArrayLike | None = None,
     window: Window = None,
     band: float = 0.02,
     atol: ArrayLike = 0.0,
@@ -624,7 +659,8 @@ def summary(
     """Every metric of :data:`METRIC_NAMES`, per channel, over one window.
 
     Error metrics use ``e``; effort metrics use ``tau``; ``saturation_fraction`` is NaN where
-    ``tau_max`` is None.
+    ``tau_max`` is None; ``limit_depth`` and ``limit_fraction`` (:func:`limit_depth`,
+    :func:`limit_fraction`) are NaN without ``q`` (or ``q_d``) and both joint limits.
 
     Step metrics need ``q`` or ``q_d`` (the other is recovered as ``q_d = q + e`` or
     ``q = q_d − e``); without either they are NaN. With ``t1`` the window's last sample:
@@ -706,4 +742,9 @@ def summary(
     out["saturation_fraction"] = (
         nan.copy() if tau_max is None else saturation_fraction(tt, tau, tau_max, window=window)
     )
+    limited = qq is not None and q_min is not None and q_max is not None
+    out["limit_depth"] = (limit_depth(tt, qq, q_min, q_max, window=window) if limited
+                          else nan.copy())
+    out["limit_fraction"] = (limit_fraction(tt, qq, q_min, q_max, window=window) if limited
+                             else nan.copy())
     return {name: out[name] for name in METRIC_NAMES}

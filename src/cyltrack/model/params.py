@@ -20,6 +20,10 @@ viscous    viscous friction per joint            N·m·s/rad,  ours (paper's F(q
 coulomb    Coulomb friction level per joint      N·m, N      ours; smoothed by tanh(q̇/v_coulomb)
 v_coulomb  Coulomb smoothing velocity            rad/s, m/s  ours
 q_min/max  joint limits                          rad, m      stated defaults (PAPER_NOTES §4)
+stop_      end stops at the joint limits: a      N·m/rad,    ours; 0 by default (no end stops:
+stiffness  one-sided spring-damper beyond q_min  N/m;        the plant passes through its
+stop_      and q_max (cyltrack.sim.engine's      N·m·s/rad,  limits, and the run records each
+damping    ``end_stop_force``)                   N·s/m       excursion as a joint-limit event)
 tau_max    actuator limits per joint             N·m, N      stated defaults, ~1.5-2x the peak
                                                              loads of the physical sinusoid
                                                              (66 N·m, 572 N, 141 N)
@@ -72,6 +76,8 @@ class ArmParameters:
     q_min: tuple[float, float, float] = (-np.pi, 0.05, 0.30)
     q_max: tuple[float, float, float] = (np.pi, 0.70, 0.90)
     tau_max: tuple[float, float, float] = (100.0, 1000.0, 300.0)
+    stop_stiffness: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    stop_damping: tuple[float, float, float] = (0.0, 0.0, 0.0)
     _packed: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -84,6 +90,10 @@ class ArmParameters:
                              f", got {self.c3}")
         object.__setattr__(self, "viscous", v.triple("viscous", self.viscous, lower=0.0))
         object.__setattr__(self, "coulomb", v.triple("coulomb", self.coulomb, lower=0.0))
+        # the end stops are the engine's input, not the packed model's: a law's nominal model
+        # (and its cost) is the same with or without them
+        for name in ("stop_stiffness", "stop_damping"):
+            object.__setattr__(self, name, v.triple(name, getattr(self, name), lower=0.0))
         object.__setattr__(self, "tau_max", v.triple("tau_max", self.tau_max, lower=0.0,
                                                      strict=True))
         lo = v.triple("q_min", self.q_min)
@@ -102,6 +112,11 @@ class ArmParameters:
         p[P_VC] = self.v_coulomb
         p.flags.writeable = False
         object.__setattr__(self, "_packed", p)
+
+    @property
+    def has_end_stops(self) -> bool:
+        """Whether the plant has an end stop on some joint (a non-zero stiffness or damping)."""
+        return any(x != 0.0 for x in (*self.stop_stiffness, *self.stop_damping))
 
     @property
     def I1(self) -> float:

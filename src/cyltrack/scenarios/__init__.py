@@ -17,7 +17,9 @@ paper/sinusoid@1         θ1 = q2 = q3 = sin(2πt) as printed, from rest at 0; 5
 paper/disturbance@1      the sinusoid + a 200 N step on joint 3 from t = 0.5 s; 5 s
 physical/constant@1      (π/3, 0.5, 0.75) from home (0, 0.1, 0.35), actuator limits; 2 s
 physical/sinusoid@1      (0, 0.375, 0.6) + (π/6, 0.15, 0.15)·sin(2πt), actuator limits; 5 s
-physical/mismatch@1      physical sinusoid, masses and I3 +30 %, friction the model lacks; 20 s
+physical/mismatch@1      physical sinusoid, masses and I3 +30 %, friction the model lacks; 20 s;
+                         unsaturated
+physical/mismatch@2      the same under the actuator limits (saturation "arm"); 20 s
 physical/payload@1       physical sinusoid carrying a 2 kg tip payload the model lacks; 10 s
 physical/friction@1      physical sinusoid, friction the model lacks (only); 10 s
 physical/noise@1         physical sinusoid, encoder-like noise on measured q and q̇; 5 s

@@ -24,6 +24,7 @@ from importlib.resources.abc import Traversable
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
 from pydantic import ValidationError
 
 from cyltrack import control
@@ -300,9 +301,14 @@ def build(spec: schema.ScenarioFile, scenario_id: str, source: str) -> Scenario:
                                  qd_std=(ns.qd_std[0], ns.qd_std[1], ns.qd_std[2]))
     dist = tuple(_disturbance(source, i, d) for i, d in enumerate(spec.disturbance))
     sat = spec.saturation
+    plant = _arm(source, "plant", spec.plant)
+    within = (spec.within_limits if spec.within_limits is not None
+              else scenario_id.split("/")[0] != "paper")
+    if within:
+        _check_within_limits(source, spec, reference, plant)
     return Scenario(
         id=scenario_id, description=spec.description, reference=reference,
-        duration=spec.duration, q0=_triple(spec.q0), plant=_arm(source, "plant", spec.plant),
+        duration=spec.duration, q0=_triple(spec.q0), plant=plant,
         model=_arm(source, "model", spec.model), disturbance=dist or None,
         metrics_window=window, qd0=_triple(spec.qd0), dt_control=spec.dt_control,
         substeps=spec.substeps, noise=noise,
@@ -314,6 +320,36 @@ def build(spec: schema.ScenarioFile, scenario_id: str, source: str) -> Scenario:
                             else _triple(spec.metrics.resolution) or RESOLUTION),
         controllers=ctrls,
         gains=gains, vary=spec.vary, source=source)
+
+
+_JOINTS = (("θ1", "rad"), ("q2", "m"), ("q3", "m"))
+
+
+def _check_within_limits(source: str, spec: schema.ScenarioFile, reference: Reference,
+                         plant: CylindricalArm) -> None:
+    """q0 and the reference on the control grid within the plant's joint limits (inclusive),
+    else a ScenarioError naming the key, the joint, the value, the limits and the time."""
+    lo, hi = np.asarray(plant.params.q_min), np.asarray(plant.params.q_max)
+
+    def where(j: int) -> str:
+        name, unit = _JOINTS[j]
+        return (f"joint {j + 1} ({name}) outside the plant's joint limits "
+                f"[{lo[j]:.6g}, {hi[j]:.6g}] {unit} (plant.q_min/q_max)")
+
+    if spec.q0 is not None:
+        q0 = np.asarray(spec.q0, dtype=np.float64)
+        for j in range(3):
+            if not lo[j] <= q0[j] <= hi[j]:
+                raise ScenarioError(source, "q0", f"{where(j)}: got {q0[j]:.6g}; set "
+                                    "within_limits = false to start beyond them")
+    n = round(spec.duration / spec.dt_control)
+    t = np.arange(n + 1, dtype=np.float64) * spec.dt_control
+    qd = np.asarray(reference.sample(t)[0], dtype=np.float64)
+    out = (qd < lo[None, :]) | (qd > hi[None, :])
+    if out.any():
+        k, j = (int(x) for x in np.argwhere(out)[0])
+        raise ScenarioError(source, "reference", f"{where(j)}: reaches {qd[k, j]:.6g} at t = "
+                            f"{t[k]:.6g} s; set within_limits = false to track it beyond them")
 
 
 def _maker(name: str, gains: dict[str, Any]) -> Callable[[], Controller]:

@@ -172,6 +172,10 @@ class ArmSpec(Strict):
     q_min: Triple | None = None
     q_max: Triple | None = None
     tau_max: PosTriple | None = None
+    stop_stiffness: NonNegTriple | None = Field(
+        default=None, description="end stops' stiffness at q_min/q_max, N·m/rad, N/m (0: none)")
+    stop_damping: NonNegTriple | None = Field(
+        default=None, description="end stops' damping, N·m·s/rad, N·s/m")
     mass_scale: Pos | None = Field(default=None,
                                    description="multiplies m1, m2, m3 and I3 after overrides")
 
@@ -227,6 +231,10 @@ class ScenarioFile(Strict):
                                        "uncertainty")
     disturbance: list[DisturbanceSpec] = Field(default_factory=list)
     noise: NoiseSpec | None = None
+    within_limits: bool | None = Field(
+        default=None, description="q0 and the reference must lie within the plant's joint "
+                                  "limits [q_min, q_max] (bad input otherwise); omitted: true, "
+                                  "except for the paper's scenarios as printed (paper/*)")
     saturation: Literal["arm"] | PosTriple | None = Field(
         default=None, description="'arm' (the plant's tau_max) or three limits; omitted: none")
     bounds: BoundsSpec | None = None

@@ -5,7 +5,9 @@ Rollouts run in groups of ``LANES`` advanced in lockstep by the engine
 (:mod:`cyltrack.sim.engine`, the same source a single rollout runs with one lane), the groups in
 a numba ``prange`` over blocks of groups. Rollout i equals the single rollout with the same
 plant, disturbance scale and seed bit for bit. Inputs that differ per rollout: the plant
-(masses, payload, friction), a per-joint multiplier on the disturbance, the disturbance itself
+(masses, payload, friction, and every limit it carries: ``saturation="arm"`` clips each rollout
+to its own plant's ``tau_max``; its joint limits, end stops and the divergence bounds derived
+from them are its own), a per-joint multiplier on the disturbance, the disturbance itself
 (``disturbances=``), and the seed (disturbance noise and measurement noise, drawn exactly as
 ``simulate`` draws them). Memory is bounded by running ``chunk`` rollouts at a time; with
 ``save="metrics"`` (the default) no trajectory is stored: the metrics are accumulated as a group
@@ -14,7 +16,8 @@ runs.
 Metrics, per joint, over t ≥ ``window_start`` (definitions as in :mod:`cyltrack.metrics`): rmse,
 max_abs_error, iae, ise, itae, control_energy, rms_tau, peak_tau, chattering
 (:data:`BATCH_METRICS`). A diverged rollout has NaN metrics and is flagged with its time, joint
-and reason.
+and reason. Each rollout's joint-limit events (``BatchResult.events``) are counted over the whole
+run, as a single rollout's.
 """
 
 from __future__ import annotations
@@ -132,6 +135,10 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
     # what is not saved is passed with 0 rows, which the engine reads as "not saved"
     metrics = np.full((N if keep_metrics else 0, len(BATCH_METRICS), 3), np.nan)
     status = np.empty((N, 4), dtype=np.int64)
+    events = np.zeros((N, 3, 3))
+    # each plant's own saturation, divergence bounds, joint limits and end stops
+    limits = np.stack([prep.limits if i == 0 else prep.limits_for(p, nominal)
+                       for i, p in enumerate(plants)])
     R = N if keep_traj else 0
     traj = [np.empty((R, n1, 3)) for _ in range(4)] + [np.empty((R, n1, nd))]
     engine = compiled(batch_rollouts)
@@ -162,9 +169,9 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         rec = [tr[a:b] for tr in traj]
         engine(controller.law, P, p_model, gains, state0, prep.dt, prep.substeps,
                (prep.Qd, prep.Qdd, prep.Qddd), D, np.ascontiguousarray(scale[a:b]), (Nq, Nqd),
-               prep.tau_limit, prep.delay, prep.q0, prep.qd0, prep.bounds, nd, w0,
+               limits[a:b], prep.delay, prep.q0, prep.qd0, nd, w0,
                min(-(-c // LANES), 4 * get_num_threads()), metrics[a:b], status[a:b],
-               tuple(rec[:4]), rec[4])
+               events[a:b], tuple(rec[:4]), rec[4])
     div = status[:, 1].astype(bool)
     return BatchResult(
         metrics=metrics if keep_metrics else None, status=status,
@@ -175,4 +182,5 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
         t=prep.t, q_d=prep.Qd, trajectories=None if not keep_traj else dict(zip(
             ("q", "qd", "tau", "tau_cmd"), traj[:4], strict=True)),
         diag=None if not keep_traj else {name: traj[4][:, :, i]
-                                         for i, name in enumerate(controller.diag_names)})
+                                         for i, name in enumerate(controller.diag_names)},
+        events=events, limits=limits)

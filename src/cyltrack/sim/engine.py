@@ -9,19 +9,27 @@ none), or both.
 
 One control period k (t_k = k·dt), for every live lane:
 
-1. stop the lane if its true state (q_k, q̇_k) is non-finite or beyond ``bounds``; record it;
+1. stop the lane if its true state (q_k, q̇_k) is non-finite or outside its divergence bounds
+   (q_lo ≤ q ≤ q_hi, |q̇| ≤ q̇_max); record it, and any joint outside the plant's joint limits
+   [q_min, q_max] (a *joint-limit event*: first sample, deepest excursion, samples outside);
 2. the law sees the measured state q_k + n_q[k], q̇_k + n_q̇[k] and the reference at t_k and
    writes the commanded torque, once for all lanes (the lane ABI of
-   :mod:`cyltrack.control.abi`); stop a lane whose command is non-finite or beyond ``bounds``;
-3. the command computed ``delay`` periods earlier (zero before the first) is clipped to
-   ``±tau_limit`` (``inf``: no saturation) and held over [t_k, t_k+1), plus the disturbance
-   d[k] · scale;
-4. the plant M q̈ + C q̇ + G + F = τ + d is integrated by ``substeps`` classical RK4 steps
-   (:func:`rk4_step`, one pass over the lanes that LLVM vectorises across lanes).
+   :mod:`cyltrack.control.abi`); stop a lane whose command is non-finite or beyond its bound;
+3. the command computed ``delay`` periods earlier (zero before the first) is clipped to the
+   lane's ``±tau_limit`` (``inf``: no saturation) and held over [t_k, t_k+1), plus the
+   disturbance d[k] · scale;
+4. the plant M q̈ + C q̇ + G + F = τ + d (+ the end stops' force, when the plant has end stops:
+   :func:`end_stop_force`) is integrated by ``substeps`` classical RK4 steps (:func:`rk4_step`,
+   one pass over the lanes that LLVM vectorises across lanes).
+
+Every limit is per rollout (a row of ``limits``, layout ``LIM_*``): saturation, divergence
+bounds, joint limits and end stops, so a batch of plants with different limits runs each
+rollout with its own, as its single rollout does.
 
 The law runs at t_0 … t_{n−1}; the last sample t_n repeats the last command. A lane that stops
 is flagged with its period, joint and reason (``status`` row: rows recorded, diverged, joint
-1-3, reason code of :data:`REASONS`) and idles: its plant is parked at rest with zero input, so
+1-3, reason code of :data:`REASONS`; the joint is the one that broke its check by most,
+:func:`_check_state`) and idles: its plant is parked at rest with zero input, so
 its arithmetic stays finite, while the other lanes go on. A group of fewer than L rollouts (the
 ragged end of a batch) fills the spare lanes with idle copies of its first rollout.
 
@@ -35,8 +43,9 @@ from vectorising, and a division by zero gives a non-finite state, which is flag
 The lanes' state is a *bank* ``S``: one flat array of :data:`NROWS` rows of L (row r, lane l at
 r·L + l): the packed plant parameters (rows ``ROW_P`` + the ``P_*`` layout of
 :mod:`cyltrack.model.params`), the state θ1, q2, q3, θ̇1, q̇2, q̇3 (``ROW_X``), the held input
-(``ROW_U``: applied torque plus disturbance), the applied torque (``ROW_T``) and the metric sums
-(``ROW_ACC``). Rows a constant L apart let LLVM prove them disjoint, so the lane loops vectorise
+(``ROW_U``: applied torque plus disturbance), the applied torque (``ROW_T``), the metric sums
+(``ROW_ACC``), the lane's limits (``ROW_LIM``, the ``LIM_*`` layout) and its joint-limit events
+(``ROW_EV``). Rows a constant L apart let LLVM prove them disjoint, so the lane loops vectorise
 without run-time alias checks.
 """
 
@@ -68,7 +77,7 @@ CACHE_LINE = 64
 REASONS = {
     0: "",
     1: "non-finite state",
-    2: "|q| beyond its bound",
+    2: "q beyond its bound",
     3: "|qd| beyond its bound",
     4: "non-finite torque command",
     5: "|tau| command beyond its bound",
@@ -89,7 +98,18 @@ ACC_SE, ACC_ST2, ACC_MX, ACC_PK, ACC_IA, ACC_ITA, ACC_TV = range(7)  # sums and 
 ACC_U = 7  # the previous sample's τ
 ACC_A0, ACC_E20, ACC_U20 = range(8, 11)  # the first sample's |e|, e², τ² (for the trapezoids)
 ACC_N = 11
-NROWS = ROW_ACC + 3 * ACC_N
+ROW_LIM = ROW_ACC + 3 * ACC_N
+
+#: columns of a rollout's row of ``limits`` (and rows of the bank from ``ROW_LIM``), 3 each:
+#: saturation (inf: none); divergence bounds q_lo, q_hi, |q̇| max, |τ command| max; joint
+#: limits q_min, q_max; end stops' stiffness and damping (0: no end stop)
+LIM_TAU, LIM_QLO, LIM_QHI, LIM_QD, LIM_CMD, LIM_JLO, LIM_JHI, LIM_KS, LIM_CS = range(0, 27, 3)
+NLIM = 27
+ROW_EV = ROW_LIM + NLIM
+#: a joint's event sums (``out_events[i, j]``): first sample outside its limits (−1: none), the
+#: deepest excursion beyond them (rad, m), the samples outside
+EV_FIRST, EV_DEPTH, EV_COUNT = range(3)
+NROWS = ROW_EV + 9
 
 if P_SIZE != 14:  # pragma: no cover - _plant below reads the 14 packed parameters by position
     raise ImportError(f"cyltrack.sim.engine: _plant reads 14 packed parameters, P_SIZE = {P_SIZE}")
@@ -164,6 +184,86 @@ def rk4_step(p, x1, x2, x3, v1, v2, v3, u1, u2, u3, h, coulomb):
 
 
 @njit(cache=True, inline="always")
+def end_stop_force(x, v, lo, hi, k, c):
+    """The end stop's force on a joint at x, velocity v, limits [lo, hi], stiffness k and
+    damping c: a one-sided Kelvin-Voigt contact (Hunt & Crossley, J. Appl. Mech. 42(2), 1975,
+    without their depth-weighted damping). Beyond hi it is −k (x − hi) − c v, beyond lo
+    k (lo − x) − c v, each kept to the side that pushes the joint back (a stop never pulls);
+    zero inside. With k = c = 0, zero everywhere."""
+    if x > hi:
+        f = -k * (x - hi) - c * v
+        return f if f < 0.0 else 0.0
+    if x < lo:
+        f = k * (lo - x) - c * v
+        return f if f > 0.0 else 0.0
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def _accel_stops(p, x, v, u, stops, coulomb):
+    # q̈ with the end stops' force added to the input; x, v, u 3-tuples, stops (lo, hi, k, c)
+    lo, hi, k, c = stops
+    return accel_s(p, x[2], v[0], v[1], v[2],
+                   u[0] + end_stop_force(x[0], v[0], lo[0], hi[0], k[0], c[0]),
+                   u[1] + end_stop_force(x[1], v[1], lo[1], hi[1], k[1], c[1]),
+                   u[2] + end_stop_force(x[2], v[2], lo[2], hi[2], k[2], c[2]), coulomb)
+
+
+@njit(cache=True, inline="always")
+def rk4_step_stops(p, x1, x2, x3, v1, v2, v3, u1, u2, u3, h, coulomb, stops):
+    """:func:`rk4_step` with the end stops' force (:func:`end_stop_force`), which depends on
+    every joint's position, so all three are carried through the stages. ``stops``: the joint
+    limits and the stops' stiffness and damping, (lo, hi, k, c), 3-tuples each."""
+    hh = 0.5 * h
+    u = (u1, u2, u3)
+    a1, a2, a3 = _accel_stops(p, (x1, x2, x3), (v1, v2, v3), u, stops, coulomb)
+    b1, b2, b3 = v1 + hh * a1, v2 + hh * a2, v3 + hh * a3
+    c1, c2, c3 = _accel_stops(p, (x1 + hh * v1, x2 + hh * v2, x3 + hh * v3), (b1, b2, b3), u,
+                              stops, coulomb)
+    d1, d2, d3 = v1 + hh * c1, v2 + hh * c2, v3 + hh * c3
+    e1, e2, e3 = _accel_stops(p, (x1 + hh * b1, x2 + hh * b2, x3 + hh * b3), (d1, d2, d3), u,
+                              stops, coulomb)
+    f1, f2, f3 = v1 + h * e1, v2 + h * e2, v3 + h * e3
+    g1, g2, g3 = _accel_stops(p, (x1 + h * d1, x2 + h * d2, x3 + h * d3), (f1, f2, f3), u,
+                              stops, coulomb)
+    return (x1 + h / 6.0 * (v1 + 2.0 * b1 + 2.0 * d1 + f1),
+            x2 + h / 6.0 * (v2 + 2.0 * b2 + 2.0 * d2 + f2),
+            x3 + h / 6.0 * (v3 + 2.0 * b3 + 2.0 * d3 + f3),
+            v1 + h / 6.0 * (a1 + 2.0 * c1 + 2.0 * e1 + g1),
+            v2 + h / 6.0 * (a2 + 2.0 * c2 + 2.0 * e2 + g2),
+            v3 + h / 6.0 * (a3 + 2.0 * c3 + 2.0 * e3 + g3))
+
+
+@njit(cache=True, inline="always")
+def _lim3(S, L, lane, col):
+    # the lane's 3 limits from column col of the LIM_* layout
+    b = (ROW_LIM + col) * L + lane
+    return S[b], S[b + L], S[b + 2 * L]
+
+
+@njit(cache=True, inline="always")
+def _rk4_lane_stops(S, L, lane, h, coulomb):
+    X = ROW_X * L + lane
+    U = ROW_U * L + lane
+    stops = (_lim3(S, L, lane, LIM_JLO), _lim3(S, L, lane, LIM_JHI), _lim3(S, L, lane, LIM_KS),
+             _lim3(S, L, lane, LIM_CS))
+    (S[X], S[X + L], S[X + 2 * L], S[X + 3 * L], S[X + 4 * L], S[X + 5 * L]) = rk4_step_stops(
+        _plant(S, L, lane), S[X], S[X + L], S[X + 2 * L], S[X + 3 * L], S[X + 4 * L],
+        S[X + 5 * L], S[U], S[U + L], S[U + 2 * L], h, coulomb, stops)
+
+
+@njit(cache=True, inline="always")
+def has_end_stops(S, L):
+    """Whether any lane of the bank has an end stop (a non-zero stiffness or damping)."""
+    for lane in range(L):
+        for j in range(3):
+            if (S[_at(L, ROW_LIM + LIM_KS + j, lane)] != 0.0
+                    or S[_at(L, ROW_LIM + LIM_CS + j, lane)] != 0.0):
+                return True
+    return False
+
+
+@njit(cache=True, inline="always")
 def _rk4_lane(S, L, lane, h, coulomb):
     X = ROW_X * L + lane
     U = ROW_U * L + lane
@@ -183,10 +283,14 @@ def has_coulomb(S, L):
 
 
 @njit(cache=True, inline="always")
-def rk4_lanes(S, L, h, n, coulomb):
-    """``n`` RK4 steps of length h for every lane of the bank, input held (in place)."""
+def rk4_lanes(S, L, h, n, coulomb, stops):
+    """``n`` RK4 steps of length h for every lane of the bank, input held (in place); with the
+    end stops' force when ``stops`` (:func:`has_end_stops`)."""
     for _ in range(n):
-        if coulomb:
+        if stops:
+            for lane in range(L):
+                _rk4_lane_stops(S, L, lane, h, coulomb)
+        elif coulomb:
             for lane in range(L):
                 _rk4_lane(S, L, lane, h, True)
         else:
@@ -269,74 +373,121 @@ def trajectory_metrics(dt, w0, q, Qd, tau, out):
 
 
 @njit(cache=True, inline="always")
-def _finite_within(x, bound):
-    # |x| ≤ bound and x finite, without a branch (x − x is 0 exactly when x is finite)
-    return (abs(x) <= bound) & (x - x == 0.0)
+def _state_ok(S, L, lane):
+    """Whether the lane's state lies within its divergence bounds (q_lo ≤ q ≤ q_hi, |q̇| ≤
+    q̇_max; NaN fails every comparison, ±inf lies beyond the finite bounds), and whether a
+    joint is outside its joint limits: two flags, without a branch."""
+    ok = True
+    out = False
+    for j in range(3):
+        q = S[_at(L, ROW_X + j, lane)]
+        v = S[_at(L, ROW_X + 3 + j, lane)]
+        ok = ok & ((q >= S[_at(L, ROW_LIM + LIM_QLO + j, lane)])
+                   & (q <= S[_at(L, ROW_LIM + LIM_QHI + j, lane)])
+                   & (abs(v) <= S[_at(L, ROW_LIM + LIM_QD + j, lane)]))
+        out = out | ((q < S[_at(L, ROW_LIM + LIM_JLO + j, lane)])
+                     | (q > S[_at(L, ROW_LIM + LIM_JHI + j, lane)]))
+    return ok, out
 
 
 @njit(cache=True, inline="always")
-def _state_ok(S, L, lane, bounds):
-    """Whether the lane's state passes every check, without a branch (any order)."""
+def _scan_state(S, L, live):
+    """(whether a live lane's state breaks a divergence bound, whether a live lane has a joint
+    outside its limits): branch-free reductions over the lanes in one pass (the common case,
+    nothing broken and nothing outside, costs that pass); which lanes, joints and reasons is
+    found afterwards (:func:`_check_state`, :func:`_accumulate_events`)."""
+    bad = False
+    outside = False
+    for lane in range(L):
+        ok, out = _state_ok(S, L, lane)
+        lv = live[lane] != 0.0
+        bad = bad | (lv & (not ok))
+        outside = outside | (lv & out)
+    return bad, outside
+
+
+@njit(cache=True, inline="always")
+def _break_score(x, lo, hi):
+    """How far x breaks [lo, hi], to rank the checks a stopped lane breaks: 0 within, 1 NaN,
+    2 + the excess in widths beyond (inf for ±inf). NaN ranks lowest because it is what an
+    overflow elsewhere leaves behind (inf · 0, inf − inf): a joint driven to ±inf or far beyond
+    its bound is the one that broke, not the joint whose arithmetic met its inf."""
+    if x != x:
+        return 1.0
+    if x > hi:
+        return 2.0 + (x - hi) / (hi - lo)
+    if x < lo:
+        return 2.0 + (lo - x) / (hi - lo)
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def _check_state(S, L, lane):
+    """(joint, reason) of the check the lane's state breaks by most (:func:`_break_score`;
+    ties: the lower joint, q before q̇): reason 1 non-finite, 2 q beyond its bounds, 3 q̇."""
+    best, reason, top = -1, 0, 0.0
+    for j in range(3):
+        q = S[_at(L, ROW_X + j, lane)]
+        v = S[_at(L, ROW_X + 3 + j, lane)]
+        vb = S[_at(L, ROW_LIM + LIM_QD + j, lane)]
+        sq = _break_score(q, S[_at(L, ROW_LIM + LIM_QLO + j, lane)],
+                          S[_at(L, ROW_LIM + LIM_QHI + j, lane)])
+        sv = _break_score(v, -vb, vb)
+        if sq > top:
+            best, reason, top = j, 2 if math.isfinite(q) else 1, sq
+        if sv > top:
+            best, reason, top = j, 3 if math.isfinite(v) else 1, sv
+    return best, reason
+
+
+@njit(cache=True, inline="always")
+def _accumulate_events(S, L, live, k):
+    """Sample k's joint-limit events of every live lane: for d = max(q_min − q, q − q_max) > 0,
+    the samples outside += 1, the deepest excursion max= d, the first sample set once. Run only
+    on a sample where :func:`_scan_state` found a joint outside (most runs: never)."""
+    for j in range(3):
+        for lane in range(L):
+            q = S[_at(L, ROW_X + j, lane)]
+            d = max(S[_at(L, ROW_LIM + LIM_JLO + j, lane)] - q,
+                    q - S[_at(L, ROW_LIM + LIM_JHI + j, lane)])
+            pos = (live[lane] != 0.0) & (d > 0.0)
+            e = ROW_EV + 3 * j
+            S[_at(L, e + EV_COUNT, lane)] += 1.0 if pos else 0.0
+            mx = S[_at(L, e + EV_DEPTH, lane)]
+            S[_at(L, e + EV_DEPTH, lane)] = d if pos and d > mx else mx
+            f = S[_at(L, e + EV_FIRST, lane)]
+            S[_at(L, e + EV_FIRST, lane)] = float(k) if pos and f < 0.0 else f
+
+
+@njit(cache=True, inline="always")
+def _command_ok(cmd, S, L, lane):
     ok = True
     for j in range(3):
-        ok = ok & _finite_within(S[_at(L, ROW_X + j, lane)], bounds[j])
-        ok = ok & _finite_within(S[_at(L, ROW_X + 3 + j, lane)], bounds[3 + j])
+        ok = ok & (abs(cmd[j, lane]) <= S[_at(L, ROW_LIM + LIM_CMD + j, lane)])
     return ok
 
 
 @njit(cache=True, inline="always")
-def _any_state_breaks(S, L, live, bounds):
-    """Whether a live lane's state breaks a check: a branch-free reduction over the lanes (the
-    common case, nothing broken, costs one pass); which lanes, and the joint and reason, are
-    found afterwards (:func:`_check_state`, in the checks' order)."""
+def _any_command_breaks(cmd, S, L, live):
+    """As :func:`_scan_state` for the commands cmd (3, L) and their bound."""
     bad = False
     for lane in range(L):
-        bad = bad | ((live[lane] != 0.0) & (not _state_ok(S, L, lane, bounds)))
+        bad = bad | ((live[lane] != 0.0) & (not _command_ok(cmd, S, L, lane)))
     return bad
 
 
 @njit(cache=True, inline="always")
-def _check_state(S, L, lane, bounds):
-    """(joint, reason) of the first state check the lane breaks: joints in order, each
-    finiteness, then |q|, then |q̇|."""
+def _check_command(cmd, S, L, lane):
+    """(joint, reason) of the command check the lane breaks by most (as :func:`_check_state`):
+    reason 4 non-finite, 5 beyond its bound."""
+    best, reason, top = -1, 0, 0.0
     for j in range(3):
-        qj = S[_at(L, ROW_X + j, lane)]
-        vj = S[_at(L, ROW_X + 3 + j, lane)]
-        if not (math.isfinite(qj) and math.isfinite(vj)):
-            return j, 1
-        if abs(qj) > bounds[j]:
-            return j, 2
-        if abs(vj) > bounds[3 + j]:
-            return j, 3
-    return -1, 0
-
-
-@njit(cache=True, inline="always")
-def _command_ok(cmd, lane, bounds):
-    ok = True
-    for j in range(3):
-        ok = ok & _finite_within(cmd[j, lane], bounds[6 + j])
-    return ok
-
-
-@njit(cache=True, inline="always")
-def _any_command_breaks(cmd, L, live, bounds):
-    """As :func:`_any_state_breaks` for the commands cmd (3, L)."""
-    bad = False
-    for lane in range(L):
-        bad = bad | ((live[lane] != 0.0) & (not _command_ok(cmd, lane, bounds)))
-    return bad
-
-
-@njit(cache=True, inline="always")
-def _check_command(cmd, L, lane, bounds):
-    """(joint, reason) of the first command check the lane breaks."""
-    for j in range(3):
-        if not math.isfinite(cmd[j, lane]):
-            return j, 4
-        if abs(cmd[j, lane]) > bounds[6 + j]:
-            return j, 5
-    return -1, 0
+        c = cmd[j, lane]
+        b = S[_at(L, ROW_LIM + LIM_CMD + j, lane)]
+        sc = _break_score(c, -b, b)
+        if sc > top:
+            best, reason, top = j, 5 if math.isfinite(c) else 4, sc
+    return best, reason
 
 
 @njit(cache=True, inline="always")
@@ -374,7 +525,7 @@ def _save_sample(S, L, first, count, k, w0, dt, Qd, cmd, diag, nd, record, metri
 
 @njit(cache=True, inline="always")
 def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale, noise,
-         tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec, rec_diag):
+         limits, delay, q0, qd0, nd, w0, out_metrics, status, out_events, rec, rec_diag):
     """Rollouts ``first … first+count−1`` (1 ≤ count ≤ L) in L lanes (see the module docstring).
 
     ========================  =================  ==============================================
@@ -389,12 +540,18 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
     D, Dscale                 (N or 1, n+1, 3),  each rollout's disturbance (or one shared),
                               (N, 3)             multiplied per joint by its scale as applied
     noise = (Nq, Nqd)         (N or 0, n+1, 3)   measurement noise (0 rows: none)
-    tau_limit, delay          (3,), —            saturation (inf: none), delay in periods
-    q0, qd0, bounds           (3,), (3,), (9,)   initial state; |q|, |q̇|, |τ| bounds
+    limits                    (N, NLIM)          every rollout's saturation (inf: none),
+                                                 divergence bounds, joint limits, end stops
+                                                 (the ``LIM_*`` layout)
+    delay                     —                  delay in periods
+    q0, qd0                   (3,), (3,)         initial state
     nd, w0                    —                  the law's diag width; first metric sample
     out_metrics               (N or 0, 9, 3)     saved metrics (0 rows: not saved; NaN for a
                                                  stopped rollout or < 2 samples)
     status                    (N, 4)             rows recorded, diverged, joint, reason
+    out_events                (N, 3, 3)          per joint: first sample outside its limits
+                                                 (−1: none), deepest excursion, samples
+                                                 outside, over the rows recorded
     rec = (q, q̇, τ, τ_cmd)    (N or 0, n+1, 3)   saved trajectory (0 rows: not saved): true
                               each               state, applied and commanded torque
     rec_diag                  (N or 0, n+1, nd)  the law's diag per period
@@ -429,6 +586,10 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
             dsc[j, lane] = Dscale[src[lane], j]
         for c in range(P_SIZE):
             S[_at(L, ROW_P + c, lane)] = P[src[lane], c]
+        for c in range(NLIM):
+            S[_at(L, ROW_LIM + c, lane)] = limits[src[lane], c]
+        for j in range(3):
+            S[_at(L, ROW_EV + 3 * j + EV_FIRST, lane)] = -1.0
         for j in range(3):
             S[_at(L, ROW_X + j, lane)] = q0[j]
             S[_at(L, ROW_X + 3 + j, lane)] = qd0[j]
@@ -439,19 +600,24 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
         status[first + lane, 2] = 0
         status[first + lane, 3] = 0
     coulomb = has_coulomb(S, L)
+    stops = has_end_stops(S, L)
     h = dt / substeps
     nalive = count
     for k in range(n + 1):
-        # 1. stop a lane whose true state is non-finite or beyond its bound; record the rest
-        if _any_state_breaks(S, L, live, bounds):
+        # 1. stop a lane whose true state is non-finite or beyond its bound; record the rest,
+        # and their joint-limit events
+        bad, outside = _scan_state(S, L, live)
+        if bad:
             for lane in range(L):
-                if live[lane] != 0.0 and not _state_ok(S, L, lane, bounds):
-                    j, reason = _check_state(S, L, lane, bounds)
+                if live[lane] != 0.0 and not _state_ok(S, L, lane)[0]:
+                    j, reason = _check_state(S, L, lane)
                     _stop(S, L, lane, status, first + lane, k, j, reason)
                     live[lane] = 0.0
                     nalive -= 1
         if nalive == 0:
             break
+        if outside:
+            _accumulate_events(S, L, live, k)
         if record:
             for lane in range(count):
                 i = first + lane
@@ -477,10 +643,10 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
             rdd[j] = Qdd[k, j]
             rddd[j] = Qddd[k, j]
         law(k * dt, dt, qm, qdm, rd, rdd, rddd, gains, p_model, state, cmd, diag)
-        if _any_command_breaks(cmd, L, live, bounds):
+        if _any_command_breaks(cmd, S, L, live):
             for lane in range(L):
-                if live[lane] != 0.0 and not _command_ok(cmd, lane, bounds):
-                    j, reason = _check_command(cmd, L, lane, bounds)
+                if live[lane] != 0.0 and not _command_ok(cmd, S, L, lane):
+                    j, reason = _check_command(cmd, S, L, lane)
                     _stop(S, L, lane, status, first + lane, k, j, reason)
                     live[lane] = 0.0
                     nalive -= 1
@@ -488,25 +654,29 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
         slot = k % (delay + 1)
         old = (k + 1) % (delay + 1)
         for j in range(3):
-            lim = tau_limit[j]
+            rl = ROW_LIM + LIM_TAU + j
             for lane in range(L):
                 buf[slot, j, lane] = cmd[j, lane]
             if shared_d:  # one profile: no gather, so the lane loop vectorises
                 dk = D[0, k, j]
                 for lane in range(L):
-                    a = _clip(buf[old, j, lane], lim)
+                    a = _clip(buf[old, j, lane], S[_at(L, rl, lane)])
                     S[_at(L, ROW_T + j, lane)] = a
                     S[_at(L, ROW_U + j, lane)] = a + dk * dsc[j, lane] if live[lane] != 0.0 else 0.0
             else:
                 for lane in range(L):
-                    a = _clip(buf[old, j, lane], lim)
+                    a = _clip(buf[old, j, lane], S[_at(L, rl, lane)])
                     d = D[src[lane], k, j] * dsc[j, lane]
                     S[_at(L, ROW_T + j, lane)] = a
                     S[_at(L, ROW_U + j, lane)] = a + d if live[lane] != 0.0 else 0.0
         _save_sample(S, L, first, count, k, w0, dt, Qd, cmd, diag, nd, record, metrics,
                      rec_tau, rec_cmd, rec_diag)
         # 4. every lane's plant over the period (stopped lanes too: finite, and never read)
-        rk4_lanes(S, L, h, substeps, coulomb)
+        rk4_lanes(S, L, h, substeps, coulomb, stops)
+    for lane in range(count):
+        for j in range(3):
+            for c in range(3):
+                out_events[first + lane, j, c] = S[_at(L, ROW_EV + 3 * j + c, lane)]
     if metrics:
         m = n + 1 - w0
         for lane in range(count):
@@ -521,15 +691,15 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
 
 
 def _one(law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale, noise,
-         tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec, rec_diag):
+         limits, delay, q0, qd0, nd, w0, out_metrics, status, out_events, rec, rec_diag):
     _run(1, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale, noise,
-         tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec, rec_diag)
+         limits, delay, q0, qd0, nd, w0, out_metrics, status, out_events, rec, rec_diag)
 
 
 def _group(law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale, noise,
-           tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec, rec_diag):
+           limits, delay, q0, qd0, nd, w0, out_metrics, status, out_events, rec, rec_diag):
     _run(LANES, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale, noise,
-         tau_limit, delay, q0, qd0, bounds, nd, w0, out_metrics, status, rec, rec_diag)
+         limits, delay, q0, qd0, nd, w0, out_metrics, status, out_events, rec, rec_diag)
 
 
 # the two instantiations of _run; dispatchers without a signature compile nothing at import
@@ -537,8 +707,8 @@ rollout_one = njit(cache=True, error_model="numpy")(_one)
 rollout_group = njit(cache=True, error_model="numpy")(_group)
 
 
-def _batch(law, P, p_model, gains, state0, dt, substeps, ref, D, Dscale, noise, tau_limit,
-           delay, q0, qd0, bounds, nd, w0, nblocks, out_metrics, status, rec, rec_diag):
+def _batch(law, P, p_model, gains, state0, dt, substeps, ref, D, Dscale, noise, limits, delay,
+           q0, qd0, nd, w0, nblocks, out_metrics, status, out_events, rec, rec_diag):
     N = P.shape[0]
     groups = (N + LANES - 1) // LANES
     ns = state0.shape[0]
@@ -550,8 +720,8 @@ def _batch(law, P, p_model, gains, state0, dt, substeps, ref, D, Dscale, noise, 
                 state[lane, :] = state0
             first = g * LANES
             rollout_group(law, P, first, min(LANES, N - first), p_model, gains, state, dt,
-                          substeps, ref, D, Dscale, noise, tau_limit, delay, q0, qd0, bounds, nd,
-                          w0, out_metrics, status, rec, rec_diag)
+                          substeps, ref, D, Dscale, noise, limits, delay, q0, qd0, nd, w0,
+                          out_metrics, status, out_events, rec, rec_diag)
 
 
 batch_rollouts = njit(cache=True, error_model="numpy", parallel=True)(_batch)
@@ -564,11 +734,11 @@ _I = types.int64
 #: the engine's signature (the law a first-class function value: compiled once for every law)
 ENGINE_SIGNATURE = types.void(
     LAW_TYPE, _M, _I, _I, _V, _V, _M, types.float64, _I, types.UniTuple(_M, 3), _M3, _M,
-    types.UniTuple(_M3, 2), _V, _I, _V, _V, _V, _I, _I, _M3, types.int64[:, ::1],
+    types.UniTuple(_M3, 2), _M, _I, _V, _V, _I, _I, _M3, types.int64[:, ::1], _M3,
     types.UniTuple(_M3, 4), _M3)
 BATCH_SIGNATURE = types.void(
     LAW_TYPE, _M, _V, _V, _V, types.float64, _I, types.UniTuple(_M, 3), _M3, _M,
-    types.UniTuple(_M3, 2), _V, _I, _V, _V, _V, _I, _I, _I, _M3, types.int64[:, ::1],
+    types.UniTuple(_M3, 2), _M, _I, _V, _V, _I, _I, _I, _M3, types.int64[:, ::1], _M3,
     types.UniTuple(_M3, 4), _M3)
 
 

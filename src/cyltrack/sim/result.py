@@ -16,11 +16,14 @@ delta     (N, 3)|None the true lumped uncertainty Δ the nominal model misses, f
 ========  ==========  ===============================================================
 
 A diverged run keeps only the rows before the divergence (no NaN reaches a metric or a plot);
-``divergence`` says when, on which joint and why.
+``divergence`` says when, on which joint and why. ``limit_events`` lists each joint that left
+the plant's joint limits [q_min, q_max]: when first, how deep, and for what fraction of the
+recorded samples (a run is not stopped for it: the divergence bounds lie a whole range beyond).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 from dataclasses import dataclass, field
@@ -58,6 +61,30 @@ class Divergence:
 
 
 @dataclass(frozen=True)
+class LimitEvent:
+    """A joint outside the plant's joint limits during a run: the first time (s) it was, the
+    deepest excursion beyond them (rad, m), and the fraction of the samples it spent there."""
+
+    joint: int
+    time: float
+    depth: float
+    fraction: float
+
+    @property
+    def message(self) -> str:
+        return (f"joint {self.joint} left its limits at t = {self.time:.6g} s, by up to "
+                f"{self.depth:.3g}, for {100 * self.fraction:.3g} % of the run")
+
+
+def limit_events(sums: FloatArray, t: FloatArray, rows: int) -> tuple[LimitEvent, ...]:
+    """The events of one rollout from the engine's sums (3, 3) per joint (first sample, depth,
+    samples outside) over its ``rows`` recorded samples on the grid ``t``."""
+    return tuple(LimitEvent(joint=j + 1, time=float(t[int(sums[j, 0])]),
+                            depth=float(sums[j, 1]), fraction=float(sums[j, 2]) / rows)
+                 for j in range(3) if sums[j, 2] > 0)
+
+
+@dataclass(frozen=True)
 class Result:
     t: FloatArray
     q: FloatArray
@@ -74,6 +101,25 @@ class Result:
     #: how to compute Δ after the run (plant, model, λ, printed) — see :attr:`delta`
     delta_inputs: tuple[FloatArray, FloatArray, FloatArray, bool] | None = field(
         default=None, repr=False, compare=False)
+    #: the engine's joint-limit sums (3, 3): per joint first sample outside, deepest excursion,
+    #: samples outside (None: from ``q`` and the config's joint limits)
+    limit_sums: FloatArray | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def limit_events(self) -> tuple[LimitEvent, ...]:
+        """Each joint that left the plant's joint limits (:class:`LimitEvent`), over the run."""
+        sums = self.limit_sums
+        if sums is None:
+            lim = self.config.get("joint_limits")
+            if lim is None:
+                return ()
+            from cyltrack.metrics import limit_excursion
+
+            d = limit_excursion(self.q, lim["q_min"], lim["q_max"])
+            out = d > 0.0
+            sums = np.stack([np.where(out.any(axis=0), out.argmax(axis=0), -1),
+                             np.max(d, axis=0, initial=0.0), out.sum(axis=0)], axis=1)
+        return limit_events(sums, self.t, self.t.shape[0])
 
     @functools.cached_property
     def delta(self) -> FloatArray | None:
@@ -101,6 +147,9 @@ class Result:
         from cyltrack import metrics
 
         tau_max = kwargs.pop("tau_max", self.config.get("saturation"))
+        lim = self.config.get("joint_limits") or {}
+        kwargs.setdefault("q_min", lim.get("q_min"))
+        kwargs.setdefault("q_max", lim.get("q_max"))
         return metrics.summary(self.t, self.e, self.tau, q=self.q, q_d=self.q_d,
                                q0=self.q[0], tau_max=tau_max, window=window, **kwargs)
 
@@ -136,6 +185,7 @@ class Result:
         meta["divergence"] = (None if self.divergence is None else
                               {"time": self.divergence.time, "joint": self.divergence.joint,
                                "reason": self.divergence.reason})
+        meta["limit_events"] = [dataclasses.asdict(ev) for ev in self.limit_events]
         (out / "config.json").write_text(json.dumps(meta, indent=2, default=_jsonable))
         return out
 
@@ -172,6 +222,8 @@ class BatchResult:
     plants, seeds        N each           each rollout's plant and seed
     disturbance_scale    (N, 3)           each rollout's per-joint multiplier on the disturbance
     t, q_d               (n+1,), (n+1,3)  the grid and the shared reference
+    events               (N, 3, 3)        per rollout and joint: first sample outside the joint
+                                          limits (−1: none), deepest excursion, samples outside
     trajectories         dict|None        q, qd, tau, tau_cmd: (N, n+1, 3) each (rows past a
                                           divergence are not valid: see :meth:`result`)
     diag                 dict|None        the law's diag, name → (N, n+1)
@@ -191,6 +243,15 @@ class BatchResult:
     q_d: FloatArray
     trajectories: dict[str, FloatArray] | None = None
     diag: dict[str, FloatArray] | None = None
+    events: FloatArray | None = None
+    #: each rollout's row of the engine's ``limits`` (saturation, bounds, joint limits, stops)
+    limits: FloatArray | None = field(default=None, repr=False)
+
+    def limit_events(self, i: int) -> tuple[LimitEvent, ...]:
+        """Rollout i's joint-limit events (:class:`LimitEvent`)."""
+        if self.events is None:
+            return ()
+        return limit_events(self.events[i], self.t, int(self.status[i, 0]))
 
     def __len__(self) -> int:
         return int(self.status.shape[0])
@@ -228,7 +289,8 @@ class BatchResult:
 
     def to_frame(self) -> pd.DataFrame:
         """One row per rollout × joint: rollout, joint, the metrics, diverged, divergence_time,
-        divergence_joint, divergence_reason."""
+        divergence_joint, divergence_reason, and the joint's limit events: limit_time (first
+        time outside its limits, NaN: never), limit_depth, limit_fraction (of the samples)."""
         import pandas as pd
 
         from cyltrack.sim.engine import BATCH_METRICS
@@ -244,6 +306,13 @@ class BatchResult:
         rows["divergence_time"] = np.repeat(self.divergence_time, 3)
         rows["divergence_joint"] = np.repeat(np.where(div, self.status[:, 2], 0), 3)
         rows["divergence_reason"] = np.repeat(list(self.divergence_reason), 3)
+        if self.events is not None:
+            ev = self.events
+            first = ev[:, :, 0].astype(np.int64)
+            rows["limit_time"] = np.where(first >= 0, self.t[np.maximum(first, 0)],
+                                          np.nan).ravel()
+            rows["limit_depth"] = ev[:, :, 1].ravel()
+            rows["limit_fraction"] = (ev[:, :, 2] / self.status[:, :1]).ravel()
         return pd.DataFrame(rows)
 
     def result(self, i: int) -> Result:
@@ -264,8 +333,21 @@ class BatchResult:
         return Result(t=self.t[s], q=tr["q"][i, s], qd=tr["qd"][i, s], q_d=self.q_d[s],
                       qd_d=nan, qdd_d=nan, tau=tr["tau"][i, s], tau_cmd=tr["tau_cmd"][i, s],
                       d=nan, diag={k: v[i, s] for k, v in self.diag.items()}, divergence=div,
-                      config={**self.config, "seed": self.seeds[i],
-                              "plant": repr(self.plants[i].params)})
+                      config={**self.config, **self._limits_config(i), "seed": self.seeds[i],
+                              "plant": repr(self.plants[i].params)},
+                      limit_sums=None if self.events is None else self.events[i])
+
+    def _limits_config(self, i: int) -> dict[str, Any]:
+        # rollout i's own saturation and joint limits, as its single rollout's config has them
+        if self.limits is None:
+            return {}
+        from cyltrack.sim.engine import LIM_JHI, LIM_JLO, LIM_TAU
+
+        row = self.limits[i]
+        sat = row[LIM_TAU:LIM_TAU + 3]
+        return {"saturation": sat.tolist() if np.all(np.isfinite(sat)) else None,
+                "joint_limits": {"q_min": row[LIM_JLO:LIM_JLO + 3].tolist(),
+                                 "q_max": row[LIM_JHI:LIM_JHI + 3].tolist()}}
 
     def plot(self, metric: str = "rmse", **kwargs: Any) -> Any:
         """The distribution of ``metric`` per joint over the rollouts that did not diverge

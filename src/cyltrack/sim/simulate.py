@@ -18,13 +18,83 @@ from cyltrack.control.base import Controller
 from cyltrack.control.sampled import check_before_run
 from cyltrack.model.arm import CylindricalArm
 from cyltrack.sim.disturbance import Disturbance, MeasurementNoise, sample_disturbances
-from cyltrack.sim.engine import REASONS, aligned_rows, compiled, rollout_one
+from cyltrack.sim.engine import (
+    LIM_CMD,
+    LIM_CS,
+    LIM_JHI,
+    LIM_JLO,
+    LIM_KS,
+    LIM_QLO,
+    LIM_TAU,
+    NLIM,
+    REASONS,
+    aligned_rows,
+    compiled,
+    rollout_one,
+)
 from cyltrack.sim.result import Divergence, DivergenceError, Result
 from cyltrack.validation import FloatArray
 
-#: default divergence bounds: |q| (rad, m), |q̇| (rad/s, m/s), |τ| (N·m, N) per joint. Far beyond
-#: anything physical for this arm, so they only catch runs that have blown up.
-DEFAULT_BOUNDS = {"q": 1.0e3, "qd": 1.0e4, "tau": 1.0e9}
+#: the divergence bounds are derived from the run (:func:`divergence_bounds`): the time in which
+#: a joint at its speed bound crosses its whole bounded range, s
+CROSSING_TIME = 0.01
+#: the bounds a user may set (``bounds=``): |q| (rad, m), |q̇| (rad/s, m/s), |τ| (N·m, N)
+BOUND_KEYS = ("q", "qd", "tau")
+
+
+def divergence_bounds(plant: CylindricalArm, nominal: CylindricalArm, q0: FloatArray,
+                      qd0: FloatArray, Qd: FloatArray, Qdd: FloatArray, tau_limit: FloatArray,
+                      bounds: dict[str, float] | None = None) -> FloatArray:
+    """The run's divergence bounds (12,): q_lo, q_hi, |q̇| max, |τ command| max per joint.
+
+    The working range [lo, hi] of joint j is the hull of its joint limits, q0 and the
+    reference; of width w, the bounds on q are [lo − w, hi + w] (an arm that is a whole range
+    beyond where it may go has left the run, not overshot). The speed bound is the speed that
+    crosses those bounds, 3w, in :data:`CROSSING_TIME` (and at least twice |q̇0| and the
+    reference's largest speed); the command bound is the largest inertia of plant and model on
+    the q3 bounds times that speed over :data:`CROSSING_TIME`, plus gravity (and at least ten
+    times a finite saturation limit). For the physical arm on the physical sinusoid: q3 ∈
+    [−0.3, 1.5] m, 180 m/s. ``bounds`` (keys :data:`BOUND_KEYS`) replaces one by a symmetric
+    bound, |q| ≤ b, |q̇| ≤ b or |τ| ≤ b."""
+    p = plant.params
+    lo = np.minimum(np.minimum(p.q_min, q0), Qd.min(axis=0))
+    hi = np.maximum(np.maximum(p.q_max, q0), Qd.max(axis=0))
+    w = hi - lo
+    q_lo, q_hi = lo - w, hi + w
+    qd_max = np.maximum((q_hi - q_lo) / CROSSING_TIME,
+                        2.0 * np.maximum(np.abs(qd0), np.max(np.abs(Qdd), axis=0)))
+    # the inertia at the ends of q3's bounds (M11 is a quadratic in q3, M22 and M33 constants)
+    m = np.max([a.mass_matrix(np.array([0.0, 0.0, z])).diagonal()
+                for a in (plant, nominal) for z in (q_lo[2], q_hi[2])], axis=0)
+    tau = m * qd_max / CROSSING_TIME + np.abs(plant.gravity(np.zeros(3)))
+    finite = np.isfinite(tau_limit)
+    tau[finite] = np.maximum(tau[finite], 10.0 * tau_limit[finite])
+    if bounds is not None:
+        unknown = sorted(set(bounds) - set(BOUND_KEYS))
+        if unknown:
+            raise ValueError(f"bounds: unknown key(s) {unknown}; known: {sorted(BOUND_KEYS)}")
+        b = {k: v.positive(f"bounds[{k!r}]", x) for k, x in bounds.items()}
+        if "q" in b:
+            q_lo, q_hi = np.full(3, -b["q"]), np.full(3, b["q"])
+        if "qd" in b:
+            qd_max = np.full(3, b["qd"])
+        if "tau" in b:
+            tau = np.full(3, b["tau"])
+    return np.concatenate([q_lo, q_hi, qd_max, tau]).astype(np.float64)
+
+
+def limits_row(plant: CylindricalArm, tau_limit: FloatArray, bounds: FloatArray) -> FloatArray:
+    """A rollout's row of the engine's ``limits`` (layout ``engine.LIM_*``): saturation,
+    divergence bounds (:func:`divergence_bounds`), the plant's joint limits and end stops."""
+    p = plant.params
+    row = np.empty(NLIM)
+    row[LIM_TAU:LIM_TAU + 3] = tau_limit
+    row[LIM_QLO:LIM_CMD + 3] = bounds
+    row[LIM_JLO:LIM_JLO + 3] = p.q_min
+    row[LIM_JHI:LIM_JHI + 3] = p.q_max
+    row[LIM_KS:LIM_KS + 3] = p.stop_stiffness
+    row[LIM_CS:LIM_CS + 3] = p.stop_damping
+    return row
 
 
 @dataclass(frozen=True)
@@ -40,14 +110,34 @@ class Prepared:
     Nqd: FloatArray
     q0: FloatArray
     qd0: FloatArray
-    tau_limit: FloatArray
-    bounds: FloatArray
+    #: the plant's row of the engine's ``limits`` (:func:`limits_row`)
+    limits: FloatArray
     dt: float
     substeps: int
     delay: int
     config: dict[str, Any]
     #: the controller as it runs on this run (``Controller.for_run``); None: the one passed
     controller: Controller | None = None
+    #: ``saturation`` and ``bounds`` as given, for :meth:`limits_for` another plant
+    saturation: Any = None
+    bounds_spec: dict[str, float] | None = None
+
+    @property
+    def tau_limit(self) -> FloatArray:
+        """The saturation limits (3,) (inf: none)."""
+        return self.limits[LIM_TAU:LIM_TAU + 3]
+
+    @property
+    def bounds(self) -> FloatArray:
+        """The divergence bounds (12,): q_lo, q_hi, |q̇| max, |τ| max per joint."""
+        return self.limits[LIM_QLO:LIM_CMD + 3]
+
+    def limits_for(self, plant: CylindricalArm, nominal: CylindricalArm) -> FloatArray:
+        """The ``limits`` row of this run on another ``plant`` (a batch's): its own saturation
+        (``"arm"``: its ``tau_max``), divergence bounds, joint limits and end stops."""
+        tau_limit = _saturation(self.saturation, plant)
+        return limits_row(plant, tau_limit, divergence_bounds(
+            plant, nominal, self.q0, self.qd0, self.Qd, self.Qdd, tau_limit, self.bounds_spec))
 
 
 def _builtin(cls: type) -> bool:
@@ -94,16 +184,6 @@ def _saturation(saturation: Any, plant: CylindricalArm) -> FloatArray:
             raise ValueError(f"saturation: must be None, 'arm' or 3 limits, got {saturation!r}")
         return np.asarray(plant.params.tau_max, dtype=np.float64)
     return np.asarray(v.triple("saturation", saturation, lower=0.0, strict=True))
-
-
-def _bounds(bounds: dict[str, float] | None) -> FloatArray:
-    b = dict(DEFAULT_BOUNDS)
-    if bounds is not None:
-        unknown = sorted(set(bounds) - set(b))
-        if unknown:
-            raise ValueError(f"bounds: unknown key(s) {unknown}; known: {sorted(b)}")
-        b.update({k: v.positive(f"bounds[{k!r}]", x) for k, x in bounds.items()})
-    return np.repeat([b["q"], b["qd"], b["tau"]], 3).astype(np.float64)
 
 
 def prepare(plant: CylindricalArm, controller: Controller | None, reference: Any,
@@ -158,7 +238,7 @@ def prepare(plant: CylindricalArm, controller: Controller | None, reference: Any
     if controller is not None:
         controller = controller.for_run(t, Qd, Qdd, nominal)
     tau_limit = _saturation(saturation, plant)
-    bnd = _bounds(bounds)
+    bnd = divergence_bounds(plant, nominal, x0, v0, Qd, Qdd, tau_limit, bounds)
     dist_list = ([] if disturbance is None else
                  [disturbance] if not isinstance(disturbance, Sequence) else list(disturbance))
     config: dict[str, Any] = {
@@ -176,15 +256,20 @@ def prepare(plant: CylindricalArm, controller: Controller | None, reference: Any
         "delay_steps": int(delay_steps), "seed": seed,
         "disturbance_scale": (None if disturbance_scale is None
                               else np.asarray(disturbance_scale, dtype=float).tolist()),
-        "bounds": bnd.tolist(),
+        "bounds": {"q_lo": bnd[0:3].tolist(), "q_hi": bnd[3:6].tolist(),
+                   "qd": bnd[6:9].tolist(), "tau": bnd[9:12].tolist()},
+        "joint_limits": {"q_min": list(plant.params.q_min), "q_max": list(plant.params.q_max)},
+        "end_stops": None if not plant.params.has_end_stops else {
+            "stiffness": list(plant.params.stop_stiffness),
+            "damping": list(plant.params.stop_damping)},
         # the law's discrete-time stability numbers at this period (warns when over the bound)
         "sampled_data": [] if controller is None else check_before_run(
             controller, nominal.params, float(dt_control), plant.params),
     }
     return Prepared(t=t, Qd=Qd, Qdd=Qdd, Qddd=Qddd, D=D, Nq=Nq, Nqd=Nqd, q0=x0, qd0=v0,
-                    tau_limit=tau_limit, bounds=bnd, dt=float(dt_control),
+                    limits=limits_row(plant, tau_limit, bnd), dt=float(dt_control),
                     substeps=int(substeps), delay=int(delay_steps), config=config,
-                    controller=controller)
+                    controller=controller, saturation=saturation, bounds_spec=bounds)
 
 
 def simulate(plant: CylindricalArm, controller: Controller, reference: Any, duration: float, *,
@@ -236,6 +321,7 @@ def run_prepared(plant: CylindricalArm, controller: Controller, nominal: Cylindr
     rec = [np.empty((1, n1, 3)) for _ in range(4)]
     rec_diag = np.empty((1, n1, nd))
     status = np.zeros((1, 4), dtype=np.int64)
+    events = np.zeros((1, 3, 3))
     # one lane: the law's state is (1, n_s), on a cache line as in a batch
     state0 = np.asarray(controller.initial_state(nominal.params, prep.dt), dtype=np.float64)
     state = aligned_rows(1, state0.shape[0])
@@ -244,8 +330,8 @@ def run_prepared(plant: CylindricalArm, controller: Controller, nominal: Cylindr
     compiled(rollout_one)(
         controller.law, plant.pack()[None].copy(), 0, 1, nominal.pack().copy(),
         controller.gains.pack(), state, prep.dt, prep.substeps, (prep.Qd, prep.Qdd, prep.Qddd),
-        prep.D[None], np.ones((1, 3)), noise, prep.tau_limit, prep.delay, prep.q0, prep.qd0,
-        prep.bounds, nd, 0, np.zeros((0, 9, 3)), status, tuple(rec), rec_diag)
+        prep.D[None], np.ones((1, 3)), noise, prep.limits[None].copy(), prep.delay, prep.q0,
+        prep.qd0, nd, 0, np.zeros((0, 9, 3)), status, events, tuple(rec), rec_diag)
     rows = int(status[0, 0])
     divergence = None
     if status[0, 1]:
@@ -263,4 +349,5 @@ def run_prepared(plant: CylindricalArm, controller: Controller, nominal: Cylindr
     return Result(t=prep.t[s], q=q, qd=qd, q_d=prep.Qd[s], qd_d=prep.Qdd[s], qdd_d=prep.Qddd[s],
                   tau=tau, tau_cmd=cmd, d=prep.D[s],
                   diag={name: rec_diag[0, s, i] for i, name in enumerate(controller.diag_names)},
-                  divergence=divergence, config=prep.config, delta_inputs=delta_inputs)
+                  divergence=divergence, config=prep.config, delta_inputs=delta_inputs,
+                  limit_sums=events[0])
