@@ -383,7 +383,7 @@ def test_names_and_units() -> None:
     assert m.METRIC_NAMES == (
         "rmse", "mae", "max_abs_error", "iae", "ise", "itae", "settling_time", "overshoot",
         "rise_time", "steady_state_error", "control_energy", "rms_tau", "peak_tau", "chattering",
-        "saturation_fraction",
+        "saturation_fraction", "limit_depth", "limit_fraction",
     )
     assert tuple(m.UNITS) == m.METRIC_NAMES
     assert m.UNITS["overshoot"] == "%"

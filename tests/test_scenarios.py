@@ -21,7 +21,7 @@ DATA = Path(scenarios.__file__).parents[1] / "data" / "scenarios"
 EXPECTED_IDS = {
     "paper/constant@1", "paper/uncertain@1", "paper/sinusoid@1", "paper/disturbance@1",
     "physical/constant@1", "physical/sinusoid@1", "physical/mismatch@1", "physical/payload@1",
-    "physical/friction@1", "physical/noise@1", "physical/disturbance@1",
+    "physical/friction@1", "physical/noise@1", "physical/disturbance@1", "physical/mismatch@2",
 }
 
 PHYS_SIN = reference.Sinusoid(amplitude=(math.pi / 6, 0.15, 0.15), frequency=1.0,

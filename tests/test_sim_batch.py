@@ -197,7 +197,7 @@ def test_rk4_over_lanes_equals_rk4_step_per_lane_bit_for_bit(coulomb: bool, n: i
     S = bank(P, X, U)
     h = 1e-3 / n
     for _ in range(5):
-        rk4_lanes(S, L, h, n, has_coulomb(S, L))
+        rk4_lanes(S, L, h, n, has_coulomb(S, L), False)
         for lane in range(L):
             x = tuple(X[lane])
             for _ in range(n):

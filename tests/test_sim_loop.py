@@ -419,30 +419,40 @@ def _assert_clean(res: Result, rows: int) -> None:
         assert arr.shape[0] == rows and np.all(np.isfinite(arr)), name
 
 
-def _anti_pd_first_exceed(bound: float, kind: str, dt: float, n: int) -> int:
-    """First k at which |q2_k| (kind 'q') or |q̇2_k| (kind 'qd') exceeds bound, by the exact
-    ZOH recursion of m ë = +kp e (the anti-PD law) in x = (e, ė), q2 = 0.2 − e."""
+def _anti_pd_first_exceed(q_lo: float, q_hi: float, qd_max: float, dt: float,
+                          n: int) -> tuple[int, str]:
+    """First k at which q2_k leaves [q_lo, q_hi] or |q̇2_k| exceeds qd_max, and which, by the
+    exact ZOH recursion of m ë = +kp e (the anti-PD law) in x = (e, ė), q2 = 0.2 − e."""
     arm = ct.CylindricalArm()
     F = _zoh_pd_matrix(arm.params.m2 + arm.params.m3, -AntiPDGains().kp, 0.0, dt)
     x = np.array([0.1, 0.0])
     for k in range(n + 1):
-        val = abs(0.2 - x[0]) if kind == "q" else abs(x[1])
-        if val > bound:
-            return k
+        if not q_lo <= 0.2 - x[0] <= q_hi:
+            return k, "q"
+        if abs(x[1]) > qd_max:
+            return k, "qd"
         x = F @ x
     raise AssertionError("no crossing within the horizon")
 
 
-@pytest.mark.parametrize(("bounds", "kind", "bound", "reason"), [
-    ({"q": 5.0}, "q", 5.0, "|q| beyond its bound"),
-    (None, "q", 1.0e3, "|q| beyond its bound"),
-    ({"qd": 2.0}, "qd", 2.0, "|qd| beyond its bound"),
+#: q2's default divergence bounds for q0 = 0.1 m and q_d = 0.2 m, by the rule of
+#: ``divergence_bounds``: the joint limits [0.05, 0.70] m (which hold q0 and q_d) widened by
+#: their width 0.65 m each side, and the speed that crosses those 1.95 m in 10 ms
+Q2_DEFAULT = (0.05 - 0.65, 0.70 + 0.65, 3 * 0.65 / 0.01)
+
+
+@pytest.mark.parametrize(("bounds", "limits", "kind", "reason"), [
+    ({"q": 5.0}, (-5.0, 5.0, Q2_DEFAULT[2]), "q", "q beyond its bound"),
+    (None, Q2_DEFAULT, "q", "q beyond its bound"),
+    ({"qd": 2.0}, (Q2_DEFAULT[0], Q2_DEFAULT[1], 2.0), "qd", "|qd| beyond its bound"),
 ])
-def test_unstable_law_flagged_at_bound_crossing(bounds: dict[str, float] | None, kind: str,
-                                                 bound: float, reason: str) -> None:
+def test_unstable_law_flagged_at_bound_crossing(bounds: dict[str, float] | None,
+                                                 limits: tuple[float, float, float], kind: str,
+                                                 reason: str) -> None:
     dt, duration = 1e-3, 3.0
     n = round(duration / dt)
-    k = _anti_pd_first_exceed(bound, kind, dt, n)
+    k, which = _anti_pd_first_exceed(*limits, dt, n)
+    assert which == kind
     res = simulate(ct.CylindricalArm(), AntiPD(), Constant((0.0, 0.2, 0.6)), duration,
                    q0=(0.0, 0.1, 0.6), bounds=bounds)
     assert res.diverged
@@ -451,9 +461,9 @@ def test_unstable_law_flagged_at_bound_crossing(bounds: dict[str, float] | None,
     assert res.divergence.reason == reason
     assert res.divergence.time == pytest.approx(k * dt, abs=1e-12)
     _assert_clean(res, k)
-    # everything recorded is still inside the bound
-    arr = res.q if kind == "q" else res.qd
-    assert np.max(np.abs(arr[:, 1])) <= bound
+    # everything recorded is still inside the bounds
+    assert np.all((res.q[:, 1] >= limits[0]) & (res.q[:, 1] <= limits[1]))
+    assert np.max(np.abs(res.qd[:, 1])) <= limits[2]
     with pytest.raises(DivergenceError) as info:
         simulate(ct.CylindricalArm(), AntiPD(), Constant((0.0, 0.2, 0.6)), duration,
                  q0=(0.0, 0.1, 0.6), bounds=bounds, on_divergence="raise")
@@ -506,7 +516,7 @@ def test_divergence_saved_in_config(tmp_path: Path) -> None:
     meta = json.loads((tmp_path / "config.json").read_text())
     assert res.divergence is not None
     assert meta["divergence"] == {"time": res.divergence.time, "joint": 2,
-                                  "reason": "|q| beyond its bound"}
+                                  "reason": "q beyond its bound"}
 
 
 # --------------------------------------------------------------------------------------------

@@ -48,7 +48,14 @@ except ImportError as exc:  # pragma: no cover - the extra is not installed
     raise ImportError("cyltrack.gym needs gymnasium: pip install 'cyltrack[gym]'") from exc
 import numpy as np
 
-from cyltrack.sim.engine import BATCH_METRICS, REASONS, rk4_step, trajectory_metrics
+from cyltrack.sim.engine import (
+    BATCH_METRICS,
+    REASONS,
+    rk4_step,
+    rk4_step_stops,
+    trajectory_metrics,
+)
+from cyltrack.sim.result import limit_columns, limit_sums
 from cyltrack.sim.simulate import prepare
 from cyltrack.sweep import montecarlo as mc
 
@@ -120,6 +127,10 @@ class TrackingEnv(gymnasium.Env):
         p = plant.pack()
         self._episode = {
             "prep": prep, "plant": plant, "p": p, "k": 0, "n": n1 - 1,
+            # the plant's end stops as the engine takes them (None: none)
+            "stops": None if not plant.params.has_end_stops else tuple(
+                tuple(float(x) for x in getattr(plant.params, f)) for f in
+                ("q_min", "q_max", "stop_stiffness", "stop_damping")),
             "coulomb": bool(np.any(np.asarray(plant.params.coulomb) != 0.0)),
             "tau_max": np.asarray(plant.params.tau_max, dtype=np.float64),
             "x": np.concatenate([prep.q0, prep.qd0]).astype(np.float64),
@@ -183,9 +194,14 @@ class TrackingEnv(gymnasium.Env):
         u = tau + prep.D[k]
         h = prep.dt / prep.substeps
         p = ep["p"]
+        stops = ep["stops"]
         for _ in range(prep.substeps):
-            x[:] = rk4_step(p, x[0], x[1], x[2], x[3], x[4], x[5], u[0], u[1], u[2], h,
-                            ep["coulomb"])
+            if stops is None:
+                x[:] = rk4_step(p, x[0], x[1], x[2], x[3], x[4], x[5], u[0], u[1], u[2], h,
+                                ep["coulomb"])
+            else:
+                x[:] = rk4_step_stops(p, x[0], x[1], x[2], x[3], x[4], x[5], u[0], u[1], u[2],
+                                      h, ep["coulomb"], stops)
         ep["tau"][k] = tau
         ep["k"] = k = k + 1
         ep["q"][k] = x[:3]
@@ -224,6 +240,18 @@ class TrackingEnv(gymnasium.Env):
         return out
 
 
+    def episode_limit_columns(self) -> dict[str, np.ndarray]:
+        """The episode's joint-limit events as a sweep frame's columns (limit_time,
+        limit_depth, limit_fraction per joint) over its recorded samples."""
+        ep = self._episode
+        if ep is None:
+            raise RuntimeError("episode_limit_columns: call reset() first")
+        rows = ep["k"] + (0 if ep["divergence"] is not None else 1)
+        p = ep["plant"].params
+        sums = limit_sums(ep["q"][:rows], p.q_min, p.q_max)
+        return limit_columns(sums[None], ep["prep"].t, np.array([rows]))
+
+
 def evaluate(policy: Callable[[np.ndarray], Any], scenario: Any, n: int = 30, *,
              seed: int = 0, vary: str | Mapping[str, Any] | None = None,
              name: str = "policy") -> pd.DataFrame:
@@ -252,6 +280,7 @@ def evaluate(policy: Callable[[np.ndarray], Any], scenario: Any, n: int = 30, *,
         rows["divergence_time"] = math.nan if div is None else div["time"]
         rows["divergence_joint"] = 0 if div is None else div["joint"]
         rows["divergence_reason"] = "" if div is None else div["reason"]
+        rows.update(env.episode_limit_columns())
         frame = pd.DataFrame(rows)
         if d is not None:
             for col, val in d.row().items():

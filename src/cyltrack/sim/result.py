@@ -84,6 +84,28 @@ def limit_events(sums: FloatArray, t: FloatArray, rows: int) -> tuple[LimitEvent
                  for j in range(3) if sums[j, 2] > 0)
 
 
+def limit_sums(q: FloatArray, q_min: Any, q_max: Any) -> FloatArray:
+    """The engine's joint-limit sums (3, 3) of a recorded trajectory q (N, 3): per joint the
+    first sample outside [q_min, q_max] (−1: none), the deepest excursion, the samples outside
+    (the engine's own arithmetic, :func:`cyltrack.metrics.limit_excursion`)."""
+    from cyltrack.metrics import limit_excursion
+
+    d = limit_excursion(q, q_min, q_max)
+    out = d > 0.0
+    return np.stack([np.where(out.any(axis=0), out.argmax(axis=0), -1),
+                     np.max(d, axis=0, initial=0.0), out.sum(axis=0)], axis=1).astype(float)
+
+
+def limit_columns(events: FloatArray, t: FloatArray, rows: Any) -> dict[str, FloatArray]:
+    """The per rollout × joint columns of a frame from the sums (N, 3, 3) of N rollouts of
+    ``rows`` (N,) recorded samples each on the grid t: limit_time (first time outside the joint
+    limits, NaN: never), limit_depth, limit_fraction (of the samples)."""
+    first = events[:, :, 0].astype(np.int64)
+    return {"limit_time": np.where(first >= 0, t[np.maximum(first, 0)], np.nan).ravel(),
+            "limit_depth": events[:, :, 1].ravel(),
+            "limit_fraction": (events[:, :, 2] / np.reshape(rows, (-1, 1))).ravel()}
+
+
 @dataclass(frozen=True)
 class Result:
     t: FloatArray
@@ -113,12 +135,7 @@ class Result:
             lim = self.config.get("joint_limits")
             if lim is None:
                 return ()
-            from cyltrack.metrics import limit_excursion
-
-            d = limit_excursion(self.q, lim["q_min"], lim["q_max"])
-            out = d > 0.0
-            sums = np.stack([np.where(out.any(axis=0), out.argmax(axis=0), -1),
-                             np.max(d, axis=0, initial=0.0), out.sum(axis=0)], axis=1)
+            sums = limit_sums(self.q, lim["q_min"], lim["q_max"])
         return limit_events(sums, self.t, self.t.shape[0])
 
     @functools.cached_property
@@ -307,12 +324,7 @@ class BatchResult:
         rows["divergence_joint"] = np.repeat(np.where(div, self.status[:, 2], 0), 3)
         rows["divergence_reason"] = np.repeat(list(self.divergence_reason), 3)
         if self.events is not None:
-            ev = self.events
-            first = ev[:, :, 0].astype(np.int64)
-            rows["limit_time"] = np.where(first >= 0, self.t[np.maximum(first, 0)],
-                                          np.nan).ravel()
-            rows["limit_depth"] = ev[:, :, 1].ravel()
-            rows["limit_fraction"] = (ev[:, :, 2] / self.status[:, :1]).ravel()
+            rows.update(limit_columns(self.events, self.t, self.status[:, 0]))
         return pd.DataFrame(rows)
 
     def result(self, i: int) -> Result:
