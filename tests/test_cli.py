@@ -18,7 +18,7 @@ runner = CliRunner()
 ISSUE_COLUMNS = ["scenario", "controller", "joint", "rmse", "mae", "max_abs_error", "iae", "ise",
                  "itae", "settling_time", "overshoot", "rise_time", "steady_state_error",
                  "control_energy", "rms_tau", "peak_tau", "chattering", "saturation_fraction",
-                 "diverged"]
+                 "limit_depth", "limit_fraction", "diverged"]
 
 
 @pytest.mark.parametrize("sub", ["reproduce", "run", "scenarios", "audit"])
@@ -135,7 +135,8 @@ def test_a_diverging_run_exits_1_and_still_writes(tmp_path: Path) -> None:
     """A set-point beyond a tight divergence bound: q3 crosses |q| = 0.5 on its way to 0.8."""
     f = tmp_path / "diverge.toml"
     f.write_text(GOOD.replace("[0.2, 0.3, 0.4]", "[0.0, 0.0, 0.8]").replace(
-        "duration = 0.1", "duration = 1.0\nq0 = [0.0, 0.0, 0.0]") + "[bounds]\nq = 0.5\n")
+        "duration = 0.1", "duration = 1.0\nq0 = [0.0, 0.0, 0.0]\nwithin_limits = false")
+        + "[bounds]\nq = 0.5\n")
     out = tmp_path / "o"
     res = runner.invoke(app, ["run", str(f), "--controller", "smc", "--out", str(out),
                               "--no-audit"])

@@ -24,12 +24,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from cyltrack.cli.reproduce import AUDIT_BOUNDS
 from cyltrack.control import make, names
 from cyltrack.control.regressor import regressor
 from cyltrack.model import CylindricalArm
 from cyltrack.model.params import ArmParameters
 from cyltrack.reference import Constant, Sinusoid
 from cyltrack.sim import Result, Sine, simulate
+from cyltrack.sim.simulate import prepare
 
 Record = Callable[[str, float], None]
 
@@ -227,8 +229,19 @@ def test_smc_error_decays_as_exp_minus_lambda_t_on_the_surface() -> None:
 def test_printed_laws_diverge_on_the_paper_setpoint(name: str, record_figure: Record) -> None:
     """PAPER_NOTES §3: from q(0) = 0 toward (π/3, π/2, π) the error after 5 s is
     (2.49, 18.75, 35.35) — the printed sign is positive feedback on s."""
-    res = simulate(ARM, make(name), PAPER_SETPOINT, 5.0, q0=np.zeros(3))
+    # bounds wide enough to watch them run away for 5 s (the audit's, cyltrack audit)
+    res = simulate(ARM, make(name), PAPER_SETPOINT, 5.0, q0=np.zeros(3), bounds=AUDIT_BOUNDS)
     assert res.t[-1] == pytest.approx(5.0)
+    # under the bounds derived from the arm's limits the same run stops at the first sample
+    # where this trajectory leaves them, on that joint
+    b = prepare(ARM, None, PAPER_SETPOINT, 5.0, q0=np.zeros(3)).bounds
+    out = ((res.q < b[0:3]) | (res.q > b[3:6]) | (np.abs(res.qd) > b[6:9]))
+    k = int(np.argmax(out.any(axis=1)))
+    stopped = simulate(ARM, make(name), PAPER_SETPOINT, 5.0, q0=np.zeros(3))
+    assert stopped.divergence is not None
+    assert stopped.divergence.time == pytest.approx(res.t[k], abs=1e-12)
+    assert stopped.divergence.joint == int(np.argmax(out[k])) + 1
+    record_figure(f"{name}: stopped by the derived bounds at t (s)", stopped.divergence.time)
     e5 = res.e[-1]
     assert abs(e5[2]) > 10.0
     np.testing.assert_allclose(e5, [2.49, 18.75, 35.35], rtol=0.01)
@@ -239,7 +252,8 @@ def test_printed_laws_diverge_on_the_paper_setpoint(name: str, record_figure: Re
         # s(0) = λ e(0) = (10.5, 15.7, 31.4) puts x far from every centre: φ ~ e^-70, so the
         # network never acts and the printed ASMC-NN is the printed SMC on this run
         record_figure("asmc-nn-paper: max W_norm over 5 s", float(res.diag["W_norm"].max()))
-        ref = simulate(ARM, make("smc-paper"), PAPER_SETPOINT, 5.0, q0=np.zeros(3))
+        ref = simulate(ARM, make("smc-paper"), PAPER_SETPOINT, 5.0, q0=np.zeros(3),
+                       bounds=AUDIT_BOUNDS)
         np.testing.assert_allclose(res.e, ref.e, rtol=1e-9, atol=1e-9)
 
 
@@ -411,12 +425,14 @@ def test_registry_law_runs_the_physical_setpoint(name: str) -> None:
     not a performance bar: PID is the slowest, at 6.5 %, 9.9 %, 10.5 %), the printed laws have
     increased it on every joint."""
     res = simulate(ARM, make(name), PHYSICAL_SETPOINT, 0.5, q0=PHYSICAL_HOME)
-    assert not res.diverged
     assert np.all(np.isfinite(res.tau))
     e0, e1 = np.abs(res.e[0]), np.abs(res.e[-1])
     if name in PRINTED:
+        # they run away, and the bounds derived from the arm's limits stop them
+        assert res.divergence is not None and "beyond its bound" in res.divergence.reason
         assert np.all(e1 > e0)
     else:
+        assert not res.diverged
         assert np.all(e1 < 0.2 * e0)
 
 

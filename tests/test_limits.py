@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_sim_loop import ConstantTorque
 from typer.testing import CliRunner
 
 import cyltrack as ct
@@ -26,6 +25,7 @@ from cyltrack.sim import Step, simulate
 from cyltrack.sim.batch import result_metrics, simulate_batch
 from cyltrack.sim.engine import end_stop_force
 from cyltrack.sim.simulate import prepare
+from test_sim_loop import ConstantTorque
 
 ARM = ct.CylindricalArm()
 PHYS = Sinusoid(amplitude=(math.pi / 6, 0.15, 0.15), frequency=1.0, offset=(0.0, 0.375, 0.6))
@@ -102,7 +102,7 @@ def test_the_paper_scenarios_run_beyond_the_limits_as_printed() -> None:
 
 
 def test_a_constant_push_through_the_limit_is_an_event_at_the_closed_form_time() -> None:
-    F, T = -20.0, 0.5
+    F, T = -100.0, 0.5
     res = simulate(ARM, ConstantTorque(tau=(0.0, HOLD, F)), HOME, T, q0=(0.0, 0.4, 0.6))
     t = res.t
     q3 = 0.6 + F * t**2 / (2 * M33)                    # exact for RK4
@@ -169,10 +169,17 @@ def test_an_end_stop_holds_the_arm_at_the_closed_form_penetration() -> None:
     (ev,) = res.limit_events
     t_cross = math.sqrt(2 * 0.3 * M33 / -F)                  # free flight until the stop
     assert ev.time == pytest.approx((math.floor(t_cross / DT) + 1) * DT, abs=1e-12)
-    # critically damped from speed v: the deepest penetration is |F|/k + v/(ω e) beyond rest
+    # in contact, m x'' + c x' + k x = |F| (x the penetration, x(0) = 0, x'(0) = v), critically
+    # damped: x = δ + (−δ + B t) e^{−ωt}, δ = |F|/k, B = v − ωδ; deepest where x' = 0, at
+    # t* = v / (ω B). The engine's depth is the largest sampled one, and the contact starts
+    # inside a period (where RK4 meets the force's kink): 0.5 % of it
     w = math.sqrt(k / M33)
     v = -F / M33 * t_cross
-    assert ev.depth == pytest.approx(-F / k * (1 + math.exp(-1)) + v / (w * math.e), rel=0.02)
+    delta = -F / k
+    B = v - w * delta
+    ts = v / (w * B)
+    x_max = delta + (-delta + B * ts) * math.exp(-w * ts)
+    assert ev.depth == pytest.approx(x_max, rel=5e-3)
     assert res.config["end_stops"]["stiffness"] == [0.0, 0.0, k]
 
 
@@ -235,9 +242,9 @@ def test_batch_runs_each_plant_with_its_own_limits_bit_for_bit() -> None:
                                           stop_stiffness=(0.0, 1e6, 0.0),
                                           stop_damping=(0.0, 1e4, 0.0)))]
     ctrl = ct.control.make("smc")
-    kw = {"nominal": ARM, "saturation": "arm"}
-    batch = simulate_batch(plants, ctrl, PHYS, 2.0, save="both", **kw)
-    singles = [simulate(pl, ctrl, PHYS, 2.0, **kw) for pl in plants]
+    batch = simulate_batch(plants, ctrl, PHYS, 2.0, save="both", nominal=ARM, saturation="arm")
+    singles = [simulate(pl, ctrl, PHYS, 2.0, nominal=ARM, saturation="arm") for pl in plants]
+    assert batch.metrics is not None
     for i, res in enumerate(singles):
         b = batch.result(i)
         assert b.divergence == res.divergence

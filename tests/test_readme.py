@@ -39,4 +39,5 @@ def test_the_python_example_runs() -> None:
     code = _block("## Python", "python")
     namespace: dict[str, object] = {}
     exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102 - our own README
-    assert namespace["batch"].to_frame().shape == (3000, 15)  # type: ignore[attr-defined]
+    # 15 columns, and the limit events' limit_time, limit_depth, limit_fraction
+    assert namespace["batch"].to_frame().shape == (3000, 18)  # type: ignore[attr-defined]

@@ -742,9 +742,9 @@ def summary(
     out["saturation_fraction"] = (
         nan.copy() if tau_max is None else saturation_fraction(tt, tau, tau_max, window=window)
     )
-    limited = qq is not None and q_min is not None and q_max is not None
-    out["limit_depth"] = (limit_depth(tt, qq, q_min, q_max, window=window) if limited
-                          else nan.copy())
-    out["limit_fraction"] = (limit_fraction(tt, qq, q_min, q_max, window=window) if limited
-                             else nan.copy())
+    if qq is not None and q_min is not None and q_max is not None:
+        out["limit_depth"] = limit_depth(tt, qq, q_min, q_max, window=window)
+        out["limit_fraction"] = limit_fraction(tt, qq, q_min, q_max, window=window)
+    else:
+        out["limit_depth"], out["limit_fraction"] = nan.copy(), nan.copy()
     return {name: out[name] for name in METRIC_NAMES}

@@ -125,6 +125,11 @@ def scenario_figures(sc_id: str, results: dict[str, Result]) -> list[FigureSpec]
     return specs
 
 
+#: the audit watches the printed laws run away for AUDIT_DURATION: bounds far beyond the ones
+#: derived from the arm's limits (which stop them at 1.4 s), so the error at 5 s is measured
+AUDIT_BOUNDS = {"q": 1.0e3, "qd": 1.0e4, "tau": 1.0e9}
+
+
 def write_audit(out: Path) -> tuple[pd.DataFrame, list[FigureSpec]]:
     """The printed model's defects and the printed laws' divergence: ``audit.csv``,
     ``audit.md`` and two figures in ``out``."""
@@ -139,7 +144,8 @@ def write_audit(out: Path) -> tuple[pd.DataFrame, list[FigureSpec]]:
     sc = scenarios.get("paper/constant@1")
     laws: dict[str, Result] = {}
     for name in AUDIT_LAWS:
-        res = simulate(sc.plant, control.make(name), sc.reference, AUDIT_DURATION, q0=sc.q0)
+        res = simulate(sc.plant, control.make(name), sc.reference, AUDIT_DURATION, q0=sc.q0,
+                       bounds=AUDIT_BOUNDS)
         laws[name] = res
         e = np.abs(res.e[-1])
         rows.append({"defect": f"{name} on the literal set-point, |e| at t = {res.t[-1]:.2f} s",
