@@ -3,8 +3,11 @@ simulate, a sweep's worker processes, Dask and the CLI; and the probe's errors."
 
 from __future__ import annotations
 
+import json
+import re
 import sys
 import textwrap
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +53,7 @@ class MyPD(Controller):
     name = "my-pd"
     gains_type = MyGains
     law = staticmethod(my_law)
+    tuned = ("kp", "kd")
 
 
 def plain(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
@@ -179,6 +183,44 @@ def test_the_cli_takes_it(laws: Path, tmp_path: Path) -> None:
     res = CliRunner().invoke(app, ["run", "physical/constant", "--controller", "userlaws:MyPD",
                                    "--duration", "0.2", "--out", str(tmp_path), "--no-audit"])
     assert res.exit_code == 0, res.output
+
+
+def test_tune_searches_the_space_a_law_declares(laws: Path, tmp_path: Path,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    import userlaws
+
+    from cyltrack.sweep import tuning
+
+    # log-uniform over [g0/10, 10 g0] around each default, per joint (tuning's docstring)
+    space = tuning.search_space("userlaws:MyPD")
+    want = {f"{f}_{j + 1}": (g / 10.0, g * 10.0) for f in ("kp", "kd")
+            for j, g in enumerate(getattr(userlaws.MyGains(), f))}
+    assert space == pytest.approx(want)
+
+    class Undeclared(userlaws.MyPD):
+        tuned = ()
+
+    class Misspelt(userlaws.MyPD):
+        tuned = ("kq",)
+
+    control.register(Undeclared, name="undeclared-pd")
+    control.register(Misspelt, name="misspelt-pd")
+    with pytest.raises(ValueError, match=r"no search space for 'undeclared-pd': declare"):
+        tuning.search_space("undeclared-pd")
+    with pytest.raises(ValueError, match=r"\['kq'\] are not fields of MyGains"):
+        tuning.search_space("misspelt-pd")
+    monkeypatch.setenv("PYTHONPATH", str(laws))
+    for name in ("userlaws:MyPD", "my-ep"):
+        res = CliRunner().invoke(app, ["tune", "physical/constant", "-c", name, "--trials", "2",
+                                       "--mc", "2", "--seeds", "1", "--holdout", "0",
+                                       "--duration", "0.6", "--out", str(tmp_path / name)])
+        assert res.exit_code == 0, res.output
+        text = res.output
+        assert f"[gains.{json.dumps(name)}]" in text and "kp = [" in text and "kd = [" in text
+        head, *rest = text[text.index("[gains."):].splitlines()
+        body = [ln for ln in rest[:2] if re.match(r"^k[pd] = \[", ln)]
+        table = tomllib.loads("\n".join([head, *body]))
+        assert set(table["gains"][name]) == {"kp", "kd"}
 
 
 @pytest.mark.parametrize(("cls", "match"), [

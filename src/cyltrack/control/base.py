@@ -213,6 +213,11 @@ class Controller:
     #: "corrected" or "printed" for laws on the sliding surface s = ė + λe (λ the gain "lam"),
     #: so a run can report the true lumped uncertainty Δ (cyltrack.sim.uncertainty); else None
     delta_form: ClassVar[str | None] = None
+    #: the gain fields ``cyltrack tune`` and ``cyltrack benchmark`` search, each per joint and
+    #: log-uniform around its default (:mod:`cyltrack.sweep.tuning`): a law of your own declares
+    #: its search space here, e.g. ``tuned = ("kp", "kd")``; cyltrack's own laws list theirs in
+    #: :data:`cyltrack.sweep.tuning.SEARCH_SPACES`
+    tuned: ClassVar[tuple[str, ...]] = ()
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)

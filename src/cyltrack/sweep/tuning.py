@@ -85,6 +85,7 @@ with other settings is refused.
 
 from __future__ import annotations
 
+import json
 import math
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -138,16 +139,36 @@ _HOLDOUT_TAG = 0x484F4C444F5554
 
 
 # -- search space ---------------------------------------------------------------------------------
+def tuned_fields(controller: str) -> tuple[str, ...]:
+    """The gain fields tuned for ``controller``: :data:`SEARCH_SPACES` for cyltrack's laws, the
+    class's ``tuned`` for a law of your own (a ``module:Class`` name, a registered name or an
+    entry point; :attr:`cyltrack.control.base.Controller.tuned`)."""
+    if controller in SEARCH_SPACES:
+        return SEARCH_SPACES[controller]
+    cls = control.resolve(controller)
+    declared = tuple(getattr(cls, "tuned", ()))
+    if not declared:
+        raise ValueError(f"controller: no search space for {controller!r}: declare the gain "
+                         f"fields to tune on its class, e.g. tuned = ('kp', 'kd'); cyltrack's "
+                         f"own: {list(SEARCH_SPACES)}")
+    names = {f.name for f in fields(cls.gains_type)}
+    unknown = [f for f in declared if f not in names]
+    if unknown:
+        raise ValueError(f"controller: {controller!r} declares tuned = {declared}, but "
+                         f"{unknown} are not fields of {cls.gains_type.__name__}; its fields: "
+                         f"{sorted(names)}")
+    return declared
+
+
 def search_space(controller: str,
                  base: Mapping[str, Any] | None = None) -> dict[str, tuple[float, float]]:
     """``{"<field>_<j>": (low, high)}`` for ``controller`` around ``base`` gains (default: the
-    law's defaults). A default of 0 cannot anchor a log range and is left out."""
-    if controller not in SEARCH_SPACES:
-        raise ValueError(f"controller: no search space for {controller!r}; known: "
-                         f"{list(SEARCH_SPACES)}")
+    law's defaults) over :func:`tuned_fields`. A default of 0 cannot anchor a log range and is
+    left out."""
+    tuned = tuned_fields(controller)
     gains = control.make(controller, **dict(base or {})).gains
     out: dict[str, tuple[float, float]] = {}
-    for name in SEARCH_SPACES[controller]:
+    for name in tuned:
         g0 = getattr(gains, name)
         f = SPREAD.get(name, 10.0)
         for j, x in enumerate(g0 if isinstance(g0, tuple) else (g0,)):
@@ -160,10 +181,11 @@ def search_space(controller: str,
 def gains_from_params(controller: str, params: Mapping[str, float],
                       base: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Trial parameters → a gain override dict (per-joint fields as 3-tuples)."""
+    tuned = tuned_fields(controller)
     gains = control.make(controller, **dict(base or {})).gains
     out: dict[str, Any] = {}
     for f in fields(gains):
-        if f.name not in SEARCH_SPACES[controller]:
+        if f.name not in tuned:
             continue
         cur = getattr(gains, f.name)
         if isinstance(cur, tuple):
@@ -193,7 +215,9 @@ def toml_snippet(controller: str, gains: Mapping[str, Any], comment: str = "") -
     """A ``[gains.<controller>]`` table for a scenario file. Numbers are written with Python's
     shortest round-trip repr, so the table loads back to the very gains that were scored."""
     lines = [f"# {line}" for line in comment.splitlines()] if comment else []
-    lines.append(f'[gains."{controller}"]' if "-" in controller else f"[gains.{controller}]")
+    # a bare TOML key, or a quoted one (a name such as "asmc-nn" or "package.module:Class")
+    bare = controller.replace("_", "").isalnum() and controller.isascii()
+    lines.append(f"[gains.{controller}]" if bare else f"[gains.{json.dumps(controller)}]")
     for k, val in gains.items():
         if isinstance(val, tuple | list):
             lines.append(f"{k} = [{', '.join(repr(float(x)) for x in val)}]")
@@ -1036,5 +1060,6 @@ def tune_seeds(scenario: Any, controller: str, *, seeds: int = 3, holdout: int =
 __all__ = ["CONSTRAINT_NAMES", "DEFAULT_BANDWIDTH", "OBJECTIVES", "SEARCH_SPACES", "SPREAD",
            "Constraints", "Evaluation", "Limits", "Setup", "StudyResult", "TuneResult",
            "best_gains", "choose", "draws", "evaluate", "gains_from_params", "holdout_seed",
-           "kept", "objective_window", "ranked", "paired", "search_space", "setup", "study_result",
+           "kept", "objective_window", "ranked", "paired", "search_space", "tuned_fields",
+           "setup", "study_result",
            "toml_snippet", "trials_frame", "tune", "tune_seeds", "tune_study"]
