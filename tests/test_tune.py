@@ -29,7 +29,7 @@ def test_search_space_is_log_uniform_around_the_defaults() -> None:
     assert space["kd_2"] == pytest.approx((1000.0 / 10, 1000.0 * 10))
     assert set(space) == {f"{g}_{j}" for g in ("lam", "k", "kd") for j in (1, 2, 3)}
     assert tuning.search_space("smc", {"k": 0.0}).keys().isdisjoint({"k_1", "k_2", "k_3"})
-    with pytest.raises(ValueError, match="controller: no search space for 'nope'"):
+    with pytest.raises(ValueError, match="controller: unknown name 'nope'"):
         tuning.search_space("nope")
     g = tuning.gains_from_params("smc", {"lam_2": 3.0, "kd_1": 7.0})
     assert g["lam"] == (10.0, 3.0, 10.0) and g["kd"] == (7.0, 1000.0, 700.0)

@@ -195,7 +195,7 @@ def test_tune_searches_the_space_a_law_declares(laws: Path, tmp_path: Path,
     space = tuning.search_space("userlaws:MyPD")
     want = {f"{f}_{j + 1}": (g / 10.0, g * 10.0) for f in ("kp", "kd")
             for j, g in enumerate(getattr(userlaws.MyGains(), f))}
-    assert space == pytest.approx(want)
+    assert space == want
 
     class Undeclared(userlaws.MyPD):
         tuned = ()

@@ -20,10 +20,11 @@ viscous    viscous friction per joint            N·m·s/rad,  ours (paper's F(q
 coulomb    Coulomb friction level per joint      N·m, N      ours; smoothed by tanh(q̇/v_coulomb)
 v_coulomb  Coulomb smoothing velocity            rad/s, m/s  ours
 q_min/max  joint limits                          rad, m      stated defaults (docs, *Choices* §1)
-stop_      end stops at the joint limits: a      N·m/rad,    ours; 0 by default (no end stops:
-stiffness  one-sided spring-damper beyond q_min  N/m;        the plant passes through its
-stop_      and q_max (cyltrack.sim.engine's      N·m·s/rad,  limits, and the run records each
-damping    ``end_stop_force``)                   N·s/m       excursion as a joint-limit event)
+stop_k     end stops at the joint limits: a      N·m/rad,    ours; 0 by default (no end stops:
+           one-sided spring-damper beyond q_min  N/m;        the plant passes through its
+stop_c     and q_max (cyltrack.sim.engine's      N·m·s/rad,  limits, and the run records each
+           ``end_stop_force``); the fields       N·s/m       excursion as a joint-limit event)
+           ``stop_stiffness``, ``stop_damping``
 tau_max    actuator limits per joint             N·m, N      stated defaults, ~1.5-2x the peak
                                                              loads of the physical sinusoid
                                                              (66 N·m, 572 N, 141 N)
