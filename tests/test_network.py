@@ -178,6 +178,25 @@ def test_batch_and_single_runs_take_the_same_network_bit_for_bit() -> None:
             assert np.array_equal(batch.diag[name][i], single.diag[name]), name
 
 
+def test_for_run_is_remembered_by_gains_and_reference() -> None:
+    """The same gains on the same sampled reference give the very network made before (a run's
+    check, simulation and report share it); another reference or other gains do not."""
+    from cyltrack.control import asmc_nn
+
+    t = np.linspace(0.0, 2.0, 2001)
+    q_d, qd_d, _ = SINE.sample(t)
+    first = make("asmc-nn").for_run(t, q_d, qd_d)
+    again = make("asmc-nn").for_run(t, q_d.copy(), qd_d.copy())
+    assert again is first
+    asmc_nn._FOR_RUN.clear()
+    fresh = make("asmc-nn").for_run(t, q_d, qd_d)
+    assert fresh is not first and fresh.gains == first.gains
+    assert np.array_equal(fresh.centres, first.centres)
+    other = make("asmc-nn").for_run(t, q_d * 1.01, qd_d)
+    assert other.gains != first.gains
+    assert make("asmc-nn", kappa=1e-3).for_run(t, q_d, qd_d).gains.kappa == 1e-3
+
+
 def test_orbit_cover_is_gonzalez_and_its_radius_against_scipy() -> None:
     """orbit_cover's centres are orbit_centres' bit for bit; its radius, taken from the greedy
     pass, is covering_radius's bit for bit and scipy's cdist's to rounding; and the greedy

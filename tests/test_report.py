@@ -84,6 +84,20 @@ def test_audit_figures() -> None:
     assert fig.get_axes()[1].get_xlabel() == "q3 [m]"
 
 
+@pytest.mark.parametrize("titles", [("a", "b", "c", "d", "e"), ("a", "", "c"), ("", "")])
+def test_the_cached_grid_is_make_subplots_layout(titles: tuple[str, ...]) -> None:
+    from plotly.subplots import make_subplots
+
+    for nrows, ncols in ((2, 3), (1, 3)):
+        if len(titles) > nrows * ncols:
+            continue
+        want = make_subplots(rows=nrows, cols=ncols, subplot_titles=list(titles),
+                             horizontal_spacing=0.07, vertical_spacing=0.12
+                             ).to_plotly_json()["layout"]
+        assert interactive._grid(nrows, ncols, titles) == want
+        assert interactive._grid(nrows, ncols, titles) == want  # the cached copy is untouched
+
+
 def test_plotly_traces_follow_the_spec(results: dict[str, Result]) -> None:
     spec = figures.response_figure("paper/constant@1", results)
     fig = interactive.to_plotly(spec)

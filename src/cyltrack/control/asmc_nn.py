@@ -128,6 +128,7 @@ diag: s1-s3, tau_nn1-tau_nn3, W_norm (Frobenius, the bias weights included).
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -235,6 +236,11 @@ def normalised_orbit(gains: ASMCNNGains, q_d: FloatArray, qd_d: FloatArray) -> F
                       qd_d / np.asarray(gains.qd_s), np.zeros((n, N_IN - 6))])
 
 
+#: the last few networks :meth:`ASMCNN.for_run` made, by (gains, reference digest, shape)
+_FOR_RUN: dict[Any, ASMCNN] = {}
+_FOR_RUN_SIZE = 8
+
+
 class ASMCNN(SwitchingController):
     """The paper's ASMC-NN, corrected (see the module docstring).
 
@@ -275,8 +281,24 @@ class ASMCNN(SwitchingController):
         g: ASMCNNGains = self.gains  # type: ignore[assignment]
         if g.normalise == "fixed" and g.placement == "hypercube" and g.width_spacing == 0:
             return self
-        q_d = np.asarray(q_d, dtype=np.float64)
-        qd_d = np.asarray(qd_d, dtype=np.float64)
+        q_d = np.ascontiguousarray(q_d, dtype=np.float64)
+        qd_d = np.ascontiguousarray(qd_d, dtype=np.float64)
+        # the network depends on the gains and the sampled reference only: a run's check, its
+        # simulation and its report prepare it for the same reference, and the farthest-point
+        # placement was most of a run's set-up (~35 ms for 20 s at 1 kHz)
+        key = (g, hashlib.blake2b(q_d.tobytes() + qd_d.tobytes(), digest_size=16).digest(),
+               q_d.shape)
+        hit = _FOR_RUN.get(key)
+        if hit is not None:
+            return hit
+        out = self._for_run(g, q_d, qd_d)
+        _FOR_RUN[key] = out
+        while len(_FOR_RUN) > _FOR_RUN_SIZE:
+            _FOR_RUN.pop(next(iter(_FOR_RUN)))
+        return out
+
+    @staticmethod
+    def _for_run(g: ASMCNNGains, q_d: FloatArray, qd_d: FloatArray) -> ASMCNN:
         if g.normalise == "run":
             q_c, q_s, qd_s = run_scales(q_d, qd_d, np.asarray(g.q_s), np.asarray(g.qd_s))
             g = g.replace(q_c=tuple(q_c), q_s=tuple(q_s), qd_s=tuple(qd_s),  # type: ignore

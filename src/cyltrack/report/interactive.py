@@ -10,6 +10,8 @@ pixel columns. Lines are SVG scatter traces (not WebGL), so the page renders wit
 from __future__ import annotations
 
 import base64
+import copy
+import functools
 from typing import Any
 
 import numpy as np
@@ -58,10 +60,7 @@ def figure_dict(spec: FigureSpec, max_points: int = MAX_POINTS, *, encode: bool 
     figure, measured on a loaded 2-vCPU Xeon), for data this function makes itself. ``encode``:
     arrays as plotly.js typed-array specs (for the page), else numpy arrays."""
     arr: Any = _typed if encode else (lambda v: v)
-    grid = make_subplots(rows=spec.nrows, cols=spec.ncols,
-                         subplot_titles=[p.title for p in spec.panels],
-                         horizontal_spacing=0.07, vertical_spacing=0.12)
-    layout = grid.to_plotly_json()["layout"]
+    layout = _grid(spec.nrows, spec.ncols, tuple(p.title for p in spec.panels))
     data: list[dict[str, Any]] = []
     shapes: list[dict[str, Any]] = []
     colours: dict[str, str] = {}
@@ -102,6 +101,30 @@ def figure_dict(spec: FigureSpec, max_points: int = MAX_POINTS, *, encode: bool 
                   margin={"l": 60, "r": 30, "t": 80, "b": 50}, template=_template(),
                   legend={"font": {"size": 10}}, shapes=shapes)
     return {"data": data, "layout": layout}
+
+
+@functools.lru_cache(maxsize=16)
+def _grid_layout(nrows: int, ncols: int, n_titles: int) -> dict[str, Any]:
+    titles = [f"title {i}" for i in range(n_titles)]
+    return make_subplots(rows=nrows, cols=ncols, subplot_titles=titles,
+                         horizontal_spacing=0.07, vertical_spacing=0.12).to_plotly_json()["layout"]
+
+
+def _grid(nrows: int, ncols: int, titles: tuple[str, ...]) -> dict[str, Any]:
+    """``make_subplots``' layout of an nrows × ncols grid with these subplot titles. The grid
+    is laid out once per shape (``make_subplots`` took a third of a figure's time) and the
+    titles, its annotations in panel order, put in a copy (an empty title has none, as in
+    ``make_subplots``)."""
+    layout = copy.deepcopy(_grid_layout(nrows, ncols, len(titles)))
+    notes = layout.pop("annotations", [])
+    kept = []
+    for note, title in zip(notes, titles, strict=True):
+        if title:
+            note["text"] = title
+            kept.append(note)
+    if kept:
+        layout["annotations"] = kept
+    return layout
 
 
 def _template() -> dict[str, Any]:
