@@ -41,10 +41,6 @@ def _bad(msg: str) -> typer.Exit:
     return error(msg)
 
 
-#: exit code when the cluster went away mid-run (sysexits.h EX_TEMPFAIL: try again later)
-EXIT_CLUSTER_LOST = CLUSTER_LOST
-
-
 def _lost(exc: Exception) -> typer.Exit:
     return error(str(exc), CLUSTER_LOST, "cluster lost")
 
@@ -95,7 +91,7 @@ def sweep(
                         workers=workers, scheduler=scheduler, out=out_dir, resume=resume,
                         chunk=chunk, duration=duration, connect_timeout=connect_timeout,
                         progress=progress,
-                        notify=lambda msg: console.print(f"[yellow]note:[/yellow] {msg}"))
+                        notify=_notify)
         except ValueError as exc:
             raise _bad(str(exc)) from None
         except ClusterLostError as exc:
