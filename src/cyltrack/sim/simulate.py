@@ -17,6 +17,7 @@ from cyltrack import validation as v
 from cyltrack.control.base import Controller
 from cyltrack.control.sampled import check_before_run
 from cyltrack.model.arm import CylindricalArm
+from cyltrack.model.dynamics import mass_diag_s
 from cyltrack.sim.disturbance import (
     Disturbance,
     MeasurementNoise,
@@ -47,8 +48,14 @@ CROSSING_TIME = 0.01
 BOUND_KEYS = ("q", "qd", "tau")
 
 
+def reference_range(Qd: FloatArray, Qdd: FloatArray) -> FloatArray:
+    """The reference's part of the divergence bounds, (3, 3): its lowest and highest q_d and
+    its largest |q̇_d| per joint, by rows. A run computes it once; a batch's plants share it."""
+    return np.stack([Qd.min(axis=0), Qd.max(axis=0), np.max(np.abs(Qdd), axis=0)])
+
+
 def divergence_bounds(plant: CylindricalArm, nominal: CylindricalArm, q0: FloatArray,
-                      qd0: FloatArray, Qd: FloatArray, Qdd: FloatArray, tau_limit: FloatArray,
+                      qd0: FloatArray, ref: FloatArray, tau_limit: FloatArray,
                       bounds: dict[str, float] | None = None) -> FloatArray:
     """The run's divergence bounds (12,): q_lo, q_hi, |q̇| max, |τ command| max per joint.
 
@@ -60,16 +67,16 @@ def divergence_bounds(plant: CylindricalArm, nominal: CylindricalArm, q0: FloatA
     the q3 bounds times that speed over :data:`CROSSING_TIME`, plus gravity (and at least ten
     times a finite saturation limit). For the physical arm on the physical sinusoid: q3 ∈
     [−0.3, 1.5] m, 180 m/s. ``bounds`` (keys :data:`BOUND_KEYS`) replaces one by a symmetric
-    bound, |q| ≤ b, |q̇| ≤ b or |τ| ≤ b."""
+    bound, |q| ≤ b, |q̇| ≤ b or |τ| ≤ b. ``ref`` is the run's :func:`reference_range`."""
     p = plant.params
-    lo = np.minimum(np.minimum(p.q_min, q0), Qd.min(axis=0))
-    hi = np.maximum(np.maximum(p.q_max, q0), Qd.max(axis=0))
+    lo = np.minimum(np.minimum(p.q_min, q0), ref[0])
+    hi = np.maximum(np.maximum(p.q_max, q0), ref[1])
     w = hi - lo
     q_lo, q_hi = lo - w, hi + w
     qd_max = np.maximum((q_hi - q_lo) / CROSSING_TIME,
-                        2.0 * np.maximum(np.abs(qd0), np.max(np.abs(Qdd), axis=0)))
+                        2.0 * np.maximum(np.abs(qd0), ref[2]))
     # the inertia at the ends of q3's bounds (M11 is a quadratic in q3, M22 and M33 constants)
-    m = np.max([a.mass_matrix(np.array([0.0, 0.0, z])).diagonal()
+    m = np.max([mass_diag_s(a.pack(), float(z))
                 for a in (plant, nominal) for z in (q_lo[2], q_hi[2])], axis=0)
     tau = m * qd_max / CROSSING_TIME + np.abs(plant.gravity(np.zeros(3)))
     finite = np.isfinite(tau_limit)
@@ -126,9 +133,11 @@ class Prepared:
     config: dict[str, Any]
     #: the controller as it runs on this run (``Controller.for_run``); None: the one passed
     controller: Controller | None = None
-    #: ``saturation`` and ``bounds`` as given, for :meth:`limits_for` another plant
+    #: ``saturation`` and ``bounds`` as given, and the reference's :func:`reference_range`,
+    #: for :meth:`limits_for` another plant
     saturation: Any = None
     bounds_spec: dict[str, float] | None = None
+    ref_range: FloatArray | None = None
 
     @property
     def tau_limit(self) -> FloatArray:
@@ -144,8 +153,10 @@ class Prepared:
         """The ``limits`` row of this run on another ``plant`` (a batch's): its own saturation
         (``"arm"``: its ``tau_max``), divergence bounds, joint limits and end stops."""
         tau_limit = _saturation(self.saturation, plant)
+        ref = self.ref_range if self.ref_range is not None else reference_range(self.Qd,
+                                                                                 self.Qdd)
         return limits_row(plant, tau_limit, divergence_bounds(
-            plant, nominal, self.q0, self.qd0, self.Qd, self.Qdd, tau_limit, self.bounds_spec))
+            plant, nominal, self.q0, self.qd0, ref, tau_limit, self.bounds_spec))
 
 
 def _builtin(cls: type) -> bool:
@@ -282,7 +293,8 @@ def prepare(plant: CylindricalArm, controller: Controller | None, reference: Any
     if controller is not None:
         controller = controller.for_run(t, Qd, Qdd, nominal)
     tau_limit = _saturation(saturation, plant)
-    bnd = divergence_bounds(plant, nominal, x0, v0, Qd, Qdd, tau_limit, bounds)
+    ref = reference_range(Qd, Qdd)
+    bnd = divergence_bounds(plant, nominal, x0, v0, ref, tau_limit, bounds)
     dist_list = ([] if disturbance is None else
                  [disturbance] if not isinstance(disturbance, Sequence) else list(disturbance))
     config: dict[str, Any] = {
@@ -313,7 +325,8 @@ def prepare(plant: CylindricalArm, controller: Controller | None, reference: Any
     return Prepared(t=t, Qd=Qd, Qdd=Qdd, Qddd=Qddd, D=D, Nq=Nq, Nqd=Nqd, q0=x0, qd0=v0,
                     limits=limits_row(plant, tau_limit, bnd), dt=float(dt_control),
                     substeps=int(substeps), delay=int(delay_steps), config=config,
-                    controller=controller, saturation=saturation, bounds_spec=bounds)
+                    controller=controller, saturation=saturation, bounds_spec=bounds,
+                    ref_range=ref)
 
 
 def simulate(plant: CylindricalArm, controller: Controller, reference: Any, duration: float, *,
