@@ -7,7 +7,8 @@ group of L rollouts of 5 s at 1 kHz (physical sinusoid, ±20 % masses) is timed;
 run in turn, ``--repeat`` rounds, keeping each one's best, so the machine's load falls on all
 alike. Also printed, for the package's ``LANES``: the same with the metrics not saved, and with
 2 and 3 RK4 substeps, which split the cost into the law and loop, the metric sums, and one RK4
-step of the plant. Name the CPU beside the figures.
+step of the plant. Name the CPU beside the figures. Times are this
+thread's CPU time (``time.thread_time``): another process's load takes no time from them.
 """
 
 from __future__ import annotations
@@ -95,9 +96,9 @@ def main() -> None:
     best = dict.fromkeys(cases, math.inf)
     for _ in range(a.repeat):
         for name, (_, run) in cases.items():
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             run()
-            best[name] = min(best[name], time.perf_counter() - t0)
+            best[name] = min(best[name], time.thread_time() - t0)
     for name, (L, _) in cases.items():
         print(f"{name:40s} {best[name] / L / periods * 1e9:7.1f} ns per lane and period")
 

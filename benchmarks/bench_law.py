@@ -11,7 +11,9 @@ Printed: ns per lane per call for both and their ratio. Then the exponential the
 uses, ``exp_neg``, against numpy's ``exp``: the largest relative error on [0, 700] and the time
 of a vectorised pass over ``padded(50)`` = 64 values (the stored centre count of the default
 network; 256-bit vectors, LLVM's choice for a plain loop on this machine) against a
-loop calling the C library's ``exp``. Ratios are what to compare across machines.
+loop calling the C library's ``exp``. Ratios are what to compare across machines. Times are
+this thread's CPU time (``time.thread_time``), not wall time: on a shared machine another
+process's load then takes no time from the figures (it still shares the caches).
 """
 
 from __future__ import annotations
@@ -74,9 +76,9 @@ def per_lane_ns(ctrl: ct.control.Controller, lanes: int, periods: int) -> float:
     n = max(1, periods // lanes)
     best = math.inf
     for _ in range(3):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         _calls(ctrl.law, lanes, n, *args)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.thread_time() - t0)
     return best / n / lanes * 1e9
 
 
@@ -102,9 +104,9 @@ def main() -> None:
     times = []
     for fn in (_exp_neg_pass, _libm_pass):
         fn(y, out, 10)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         fn(y, out, 200_000)
-        times.append((time.perf_counter() - t0) / 200_000 * 1e9)
+        times.append((time.thread_time() - t0) / 200_000 * 1e9)
     print(f"exp_neg: max relative error on [0, 700] {rel:.2e}; {m} values {times[0]:.1f} ns, "
           f"C library exp {times[1]:.1f} ns, ratio {times[1] / times[0]:.2f}")
 

@@ -11,6 +11,9 @@ in three comparisons, each pair interleaved in one process and the best of ``--r
   iteration; 52 without, ``PAD`` = 4) against 56 (a multiple of 8), both on a cache line;
 - the feature pass as shipped (marked for 512-bit vectors) against the same loop written here
   without the mark (LLVM's default width for this CPU), both on a cache line.
+
+Times are this thread's CPU time (``time.thread_time``): another process's load takes no time
+from them.
 """
 
 from __future__ import annotations
@@ -90,9 +93,9 @@ def compare(label: str, cases: dict[str, tuple[Callable[..., None], np.ndarray, 
     best = dict.fromkeys(cases, math.inf)
     for _ in range(repeat):
         for name, (run, st, m) in cases.items():
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             run(st, periods, m)
-            best[name] = min(best[name], time.perf_counter() - t0)
+            best[name] = min(best[name], time.thread_time() - t0)
     print(label)
     for name, b in best.items():
         print(f"  {name:34s} {b / periods / LANES * 1e9:7.1f} ns per lane and period")

@@ -118,7 +118,7 @@ def plain_batch(plants: list[ct.CylindricalArm], ctrl: ct.control.Controller,
     plain_prange(ctrl.law, np.stack([p.pack() for p in plants]), arm.pack().copy(),
                  ctrl.gains.pack(), state0, prep.dt, prep.substeps,
                  (prep.Qd, prep.Qdd, prep.Qddd), prep.D[None],
-                 np.stack([prep.limits_for(p, arm) for p in plants]), prep.delay, prep.q0,
+                 prep.limits_for_many(plants, arm), prep.delay, prep.q0,
                  prep.qd0, len(ctrl.diag_names), out)
     return out
 

@@ -137,6 +137,23 @@ def implicit_feedback(s, kind, eps, k, kd, h_over_m):
 
 
 @njit(cache=True, inline="always")
+def implicit_sign_feedback(s, k, kd, h_over_m):
+    """:func:`implicit_feedback` for ``sign``, written with selects instead of branches so that
+    a loop over lanes vectorises: the same IEEE operations as :func:`implicit_step`'s ``sign``
+    case on each path, so the same bits. With b = h K/M̂ > 0 and |s_k| ≤ b: s_{k+1} = 0 and
+    σ = s_k/b; otherwise s_{k+1} = sgn(s_k)(|s_k| − b)/a and σ = sgn(s_k) (b = 0: s_k/a, as
+    ``implicit_step``'s no-switching case, since |s_k| − 0 = |s_k|). A NaN s_k gives NaN."""
+    a = 1.0 + h_over_m * kd
+    b = h_over_m * k
+    x = abs(s)
+    g = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    inside = (x <= b) & (b > 0.0)
+    s1 = 0.0 if inside else g * ((x - b) / a)
+    sigma = s / b if inside else g
+    return kd * s1 + k * sigma
+
+
+@njit(cache=True, inline="always")
 def shared_inputs(model, q_d, qd_d, qdd_d):
     """The nominal model and the reference sample as tuples: values, not memory.
 

@@ -81,6 +81,7 @@ from cyltrack.control.sliding import (
     DISCRETISATIONS,
     SWITCHES,
     implicit_feedback,
+    implicit_sign_feedback,
     shared_inputs,
     sliding_terms,
     switch,
@@ -120,9 +121,24 @@ def _lanes(p, lam, k, kd, eps, sw, coulomb, q, qd, rd, rv, ra, tau_out, diag):
 
 
 @njit(cache=True, inline="always")
-def _lanes_implicit(p, lam, k, kd, eps, sw, h, q, qd, rd, rv, ra, tau_out, diag):
+def _lanes_implicit_sign(p, lam, k, kd, h, q, qd, rd, rv, ra, tau_out, diag):
+    # the default (implicit sign, no Coulomb friction in the model) as a loop without calls or
+    # branches, which LLVM vectorises across lanes; the same bits as _lanes_implicit
     for lane in range(q.shape[1]):
-        s1, s2, s3, m1, m2, m3 = sliding_terms(p, lam, 0, q, qd, lane, rd, rv, ra, False)
+        s1, s2, s3, m1, m2, m3 = sliding_terms(p, lam, 0, q, qd, lane, rd, rv, ra, False,
+                                               False)
+        M1, M2, M3 = mass_diag_s(p, q[2, lane])
+        tau_out[0, lane] = m1 + implicit_sign_feedback(s1, k[0], kd[0], h / M1)
+        tau_out[1, lane] = m2 + implicit_sign_feedback(s2, k[1], kd[1], h / M2)
+        tau_out[2, lane] = m3 + implicit_sign_feedback(s3, k[2], kd[2], h / M3)
+        diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
+
+
+@njit(cache=True, inline="always")
+def _lanes_implicit(p, lam, k, kd, eps, sw, h, coulomb, q, qd, rd, rv, ra, tau_out, diag):
+    for lane in range(q.shape[1]):
+        s1, s2, s3, m1, m2, m3 = sliding_terms(p, lam, 0, q, qd, lane, rd, rv, ra, False,
+                                               coulomb)
         M1, M2, M3 = mass_diag_s(p, q[2, lane])
         tau_out[0, lane] = m1 + implicit_feedback(s1, sw, eps[0], k[0], kd[0], h / M1)
         tau_out[1, lane] = m2 + implicit_feedback(s2, sw, eps[1], k[1], kd[1], h / M2)
@@ -141,10 +157,15 @@ def smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, at, model, dt, tau_out, diag):
     lam, k, kd, eps = (triple(gains, o_lam), triple(gains, o_k), triple(gains, o_kd),
                        triple(gains, o_eps))
     sw = gains[o_switch]
+    coulomb = has_coulomb(p)
     if int(gains[o_disc]) == 1:
-        _lanes_implicit(p, lam, k, kd, eps, sw, dt, q, qd, rd, rv, ra, tau_out, diag)
+        if int(sw) == 0 and not coulomb:
+            _lanes_implicit_sign(p, lam, k, kd, dt, q, qd, rd, rv, ra, tau_out, diag)
+        else:
+            _lanes_implicit(p, lam, k, kd, eps, sw, dt, coulomb, q, qd, rd, rv, ra, tau_out,
+                            diag)
     # the common case, ratio switch and no Coulomb friction, as a loop without calls (vectorised)
-    elif int(sw) == 1 and not has_coulomb(p):
+    elif int(sw) == 1 and not coulomb:
         _lanes(p, lam, k, kd, eps, 1.0, False, q, qd, rd, rv, ra, tau_out, diag)
     else:
         _lanes(p, lam, k, kd, eps, sw, True, q, qd, rd, rv, ra, tau_out, diag)

@@ -96,6 +96,20 @@ def mass_diag_k(p: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def mass_diag_many(P: np.ndarray, q3: np.ndarray, out: np.ndarray) -> None:
+    """out (N, 3) ← diag M of the packed plants P (N, P_SIZE), each at its own q3 (N,)."""
+    for i in range(P.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = mass_diag_s(P[i], q3[i])
+
+
+@njit(cache=True)
+def gravity2_many(P: np.ndarray, out: np.ndarray) -> None:
+    """out (N,) ← G_2 of the packed plants P (N, P_SIZE) (:func:`gravity2_s`)."""
+    for i in range(P.shape[0]):
+        out[i] = gravity2_s(P[i])
+
+
+@njit(cache=True)
 def coriolis_k(p: np.ndarray, q: np.ndarray, qd: np.ndarray, out: np.ndarray) -> None:
     """out (3, 3) ← C(q, q̇), the Christoffel-symbol matrix (Ṁ − 2C is skew)."""
     h = _h(p, q[2])

@@ -153,8 +153,7 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
     status = np.empty((N, 4), dtype=np.int64)
     events = np.zeros((N, 3, 3))
     # each plant's own saturation, divergence bounds, joint limits and end stops
-    limits = np.stack([prep.limits if i == 0 else prep.limits_for(p, nominal)
-                       for i, p in enumerate(plants)])
+    limits = prep.limits_for_many(plants, nominal)
     R = N if keep_traj else 0
     traj = [np.empty((R, n1, 3)) for _ in range(4)] + [np.empty((R, n1, nd))]
     engine = compiled(batch_rollouts)

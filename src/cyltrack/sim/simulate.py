@@ -17,7 +17,7 @@ from cyltrack import validation as v
 from cyltrack.control.base import Controller
 from cyltrack.control.sampled import check_before_run
 from cyltrack.model.arm import CylindricalArm
-from cyltrack.model.dynamics import mass_diag_s
+from cyltrack.model.dynamics import gravity2_many, mass_diag_many
 from cyltrack.sim.disturbance import (
     Disturbance,
     MeasurementNoise,
@@ -68,48 +68,69 @@ def divergence_bounds(plant: CylindricalArm, nominal: CylindricalArm, q0: FloatA
     times a finite saturation limit). For the physical arm on the physical sinusoid: q3 ∈
     [−0.3, 1.5] m, 180 m/s. ``bounds`` (keys :data:`BOUND_KEYS`) replaces one by a symmetric
     bound, |q| ≤ b, |q̇| ≤ b or |τ| ≤ b. ``ref`` is the run's :func:`reference_range`."""
-    p = plant.params
-    lo = np.minimum(np.minimum(p.q_min, q0), ref[0])
-    hi = np.maximum(np.maximum(p.q_max, q0), ref[1])
+    return divergence_bounds_many([plant], nominal, q0, qd0, ref,
+                                  np.asarray(tau_limit, dtype=np.float64)[None], bounds)[0]
+
+
+def divergence_bounds_many(plants: Sequence[CylindricalArm], nominal: CylindricalArm,
+                           q0: FloatArray, qd0: FloatArray, ref: FloatArray,
+                           tau_limits: FloatArray,
+                           bounds: dict[str, float] | None = None) -> FloatArray:
+    """:func:`divergence_bounds` of each plant of a batch, (N, 12), from each one's saturation
+    limits ``tau_limits`` (N, 3): one pass of array operations over the plants, the same
+    values as plant by plant."""
+    if bounds is not None and not isinstance(bounds, Mapping):
+        raise v.ArgumentTypeError(f"bounds: expected a dict of q, qd, tau bounds or None, got "
+                                  f"{bounds!r}")
+    N = len(plants)
+    lo = np.minimum(np.minimum(np.array([p.params.q_min for p in plants]), q0), ref[0])
+    hi = np.maximum(np.maximum(np.array([p.params.q_max for p in plants]), q0), ref[1])
     w = hi - lo
     q_lo, q_hi = lo - w, hi + w
     qd_max = np.maximum((q_hi - q_lo) / CROSSING_TIME,
                         2.0 * np.maximum(np.abs(qd0), ref[2]))
     # the inertia at the ends of q3's bounds (M11 is a quadratic in q3, M22 and M33 constants)
-    m = np.max([mass_diag_s(a.pack(), float(z))
-                for a in (plant, nominal) for z in (q_lo[2], q_hi[2])], axis=0)
-    tau = m * qd_max / CROSSING_TIME + np.abs(plant.gravity(np.zeros(3)))
-    finite = np.isfinite(tau_limit)
-    tau[finite] = np.maximum(tau[finite], 10.0 * tau_limit[finite])
-    if bounds is not None and not isinstance(bounds, Mapping):
-        raise v.ArgumentTypeError(f"bounds: expected a dict of q, qd, tau bounds or None, got "
-                                  f"{bounds!r}")
+    P = np.stack([p.pack() for p in plants])
+    Pn = np.ascontiguousarray(np.broadcast_to(nominal.pack(), P.shape))
+    m = np.empty((4, N, 3))
+    for r, (A, z) in enumerate(((P, q_lo), (P, q_hi), (Pn, q_lo), (Pn, q_hi))):
+        mass_diag_many(A, np.ascontiguousarray(z[:, 2]), m[r])
+    gravity = np.zeros((N, 3))  # |G(q)|: G_1 = G_3 = 0
+    gravity2_many(P, gravity[:, 1])
+    tau = m.max(axis=0) * qd_max / CROSSING_TIME + gravity
+    finite = np.isfinite(tau_limits)
+    tau[finite] = np.maximum(tau[finite], 10.0 * tau_limits[finite])
     if bounds is not None:
         unknown = sorted(set(bounds) - set(BOUND_KEYS))
         if unknown:
             raise ValueError(f"bounds: unknown key(s) {unknown}; known: {sorted(BOUND_KEYS)}")
         b = {k: v.positive(f"bounds[{k!r}]", x) for k, x in bounds.items()}
         if "q" in b:
-            q_lo, q_hi = np.full(3, -b["q"]), np.full(3, b["q"])
+            q_lo, q_hi = np.full((N, 3), -b["q"]), np.full((N, 3), b["q"])
         if "qd" in b:
-            qd_max = np.full(3, b["qd"])
+            qd_max = np.full((N, 3), b["qd"])
         if "tau" in b:
-            tau = np.full(3, b["tau"])
-    return np.concatenate([q_lo, q_hi, qd_max, tau]).astype(np.float64)
+            tau = np.full((N, 3), b["tau"])
+    return np.concatenate([q_lo, q_hi, qd_max, tau], axis=1).astype(np.float64)
 
 
 def limits_row(plant: CylindricalArm, tau_limit: FloatArray, bounds: FloatArray) -> FloatArray:
     """A rollout's row of the engine's ``limits`` (layout ``engine.LIM_*``): saturation,
     divergence bounds (:func:`divergence_bounds`), the plant's joint limits and end stops."""
-    p = plant.params
-    row = np.empty(NLIM)
-    row[LIM_TAU:LIM_TAU + 3] = tau_limit
-    row[LIM_QLO:LIM_CMD + 3] = bounds
-    row[LIM_JLO:LIM_JLO + 3] = p.q_min
-    row[LIM_JHI:LIM_JHI + 3] = p.q_max
-    row[LIM_KS:LIM_KS + 3] = p.stop_stiffness
-    row[LIM_CS:LIM_CS + 3] = p.stop_damping
-    return row
+    return limits_rows([plant], np.asarray(tau_limit)[None], np.asarray(bounds)[None])[0]
+
+
+def limits_rows(plants: Sequence[CylindricalArm], tau_limits: FloatArray,
+                bounds: FloatArray) -> FloatArray:
+    """:func:`limits_row` of each plant of a batch, (N, NLIM), from (N, 3) saturation limits
+    and (N, 12) divergence bounds."""
+    rows = np.empty((len(plants), NLIM))
+    rows[:, LIM_TAU:LIM_TAU + 3] = tau_limits
+    rows[:, LIM_QLO:LIM_CMD + 3] = bounds
+    for col, name in ((LIM_JLO, "q_min"), (LIM_JHI, "q_max"), (LIM_KS, "stop_stiffness"),
+                      (LIM_CS, "stop_damping")):
+        rows[:, col:col + 3] = [getattr(p.params, name) for p in plants]
+    return rows
 
 
 @dataclass(frozen=True)
@@ -152,11 +173,16 @@ class Prepared:
     def limits_for(self, plant: CylindricalArm, nominal: CylindricalArm) -> FloatArray:
         """The ``limits`` row of this run on another ``plant`` (a batch's): its own saturation
         (``"arm"``: its ``tau_max``), divergence bounds, joint limits and end stops."""
-        tau_limit = _saturation(self.saturation, plant)
+        return self.limits_for_many([plant], nominal)[0]
+
+    def limits_for_many(self, plants: Sequence[CylindricalArm],
+                        nominal: CylindricalArm) -> FloatArray:
+        """:meth:`limits_for` each of ``plants``, (N, NLIM), in one pass."""
+        tau_limits = np.stack([_saturation(self.saturation, p) for p in plants])
         ref = self.ref_range if self.ref_range is not None else reference_range(self.Qd,
                                                                                  self.Qdd)
-        return limits_row(plant, tau_limit, divergence_bounds(
-            plant, nominal, self.q0, self.qd0, ref, tau_limit, self.bounds_spec))
+        return limits_rows(plants, tau_limits, divergence_bounds_many(
+            plants, nominal, self.q0, self.qd0, ref, tau_limits, self.bounds_spec))
 
 
 def _builtin(cls: type) -> bool:
