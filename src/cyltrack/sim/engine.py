@@ -507,23 +507,6 @@ def _stop(S, L, lane, status, i, k, j, reason):
 
 
 @njit(cache=True, inline="always")
-def _save_sample(S, L, first, count, k, w0, dt, Qd, cmd, diag, nd, record, metrics, rec_tau,
-                 rec_cmd, rec_diag):
-    # sample k's applied and commanded torque and diag into the trajectory, and its terms into
-    # the metric sums, for what the run saves
-    if record:
-        for lane in range(count):
-            i = first + lane
-            for j in range(3):
-                rec_tau[i, k, j] = S[_at(L, ROW_T + j, lane)]
-                rec_cmd[i, k, j] = cmd[j, lane]
-            for r in range(nd):
-                rec_diag[i, k, r] = diag[r, lane]
-    if metrics and k >= w0:
-        accumulate_metrics(S, L, (Qd[k, 0], Qd[k, 1], Qd[k, 2]), k, w0, dt)
-
-
-@njit(cache=True, inline="always")
 def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, Dscale, noise,
          limits, delay, q0, qd0, nd, w0, out_metrics, status, out_events, rec, rec_diag):
     """Rollouts ``first … first+count−1`` (1 ≤ count ≤ L) in L lanes (see the module docstring).
@@ -624,53 +607,67 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
                 for j in range(3):
                     rec_q[i, k, j] = S[_at(L, ROW_X + j, lane)]
                     rec_qd[i, k, j] = S[_at(L, ROW_X + 3 + j, lane)]
-        if k == n:  # the last sample repeats the last applied torque (ROW_T holds it, or 0)
-            _save_sample(S, L, first, count, k, w0, dt, Qd, cmd, diag, nd, record, metrics,
-                         rec_tau, rec_cmd, rec_diag)
-            break
-        # 2. the law, once for every lane, on the measured states
-        for j in range(3):
-            for lane in range(L):
-                qm[j, lane] = S[_at(L, ROW_X + j, lane)]
-                qdm[j, lane] = S[_at(L, ROW_X + 3 + j, lane)]
-        if noisy:
+        # the last sample repeats the last applied torque (ROW_T holds it, or 0): no law there
+        last = k == n
+        if not last:
+            # 2. the law, once for every lane, on the measured states
             for j in range(3):
                 for lane in range(L):
-                    qm[j, lane] = qm[j, lane] + Nq[src[lane], k, j]
-                    qdm[j, lane] = qdm[j, lane] + Nqd[src[lane], k, j]
-        for j in range(3):
-            rd[j] = Qd[k, j]
-            rdd[j] = Qdd[k, j]
-            rddd[j] = Qddd[k, j]
-        law(k * dt, dt, qm, qdm, rd, rdd, rddd, gains, p_model, state, cmd, diag)
-        if _any_command_breaks(cmd, S, L, live):
-            for lane in range(L):
-                if live[lane] != 0.0 and not _command_ok(cmd, S, L, lane):
-                    j, reason = _check_command(cmd, S, L, lane)
-                    _stop(S, L, lane, status, first + lane, k, j, reason)
-                    live[lane] = 0.0
-                    nalive -= 1
-        # 3. delay line, saturation, disturbance; a stopped lane gets zero input
-        slot = k % (delay + 1)
-        old = (k + 1) % (delay + 1)
-        for j in range(3):
-            rl = ROW_LIM + LIM_TAU + j
-            for lane in range(L):
-                buf[slot, j, lane] = cmd[j, lane]
-            if shared_d:  # one profile: no gather, so the lane loop vectorises
-                dk = D[0, k, j]
+                    qm[j, lane] = S[_at(L, ROW_X + j, lane)]
+                    qdm[j, lane] = S[_at(L, ROW_X + 3 + j, lane)]
+            if noisy:
+                for j in range(3):
+                    for lane in range(L):
+                        qm[j, lane] = qm[j, lane] + Nq[src[lane], k, j]
+                        qdm[j, lane] = qdm[j, lane] + Nqd[src[lane], k, j]
+            for j in range(3):
+                rd[j] = Qd[k, j]
+                rdd[j] = Qdd[k, j]
+                rddd[j] = Qddd[k, j]
+            law(k * dt, dt, qm, qdm, rd, rdd, rddd, gains, p_model, state, cmd, diag)
+            if _any_command_breaks(cmd, S, L, live):
                 for lane in range(L):
-                    a = _clip(buf[old, j, lane], S[_at(L, rl, lane)])
-                    S[_at(L, ROW_T + j, lane)] = a
-                    S[_at(L, ROW_U + j, lane)] = a + dk * dsc[j, lane] if live[lane] != 0.0 else 0.0
-            else:
+                    if live[lane] != 0.0 and not _command_ok(cmd, S, L, lane):
+                        j, reason = _check_command(cmd, S, L, lane)
+                        _stop(S, L, lane, status, first + lane, k, j, reason)
+                        live[lane] = 0.0
+                        nalive -= 1
+            # 3. delay line, saturation, disturbance; a stopped lane gets zero input
+            slot = k % (delay + 1)
+            old = (k + 1) % (delay + 1)
+            for j in range(3):
+                rl = ROW_LIM + LIM_TAU + j
                 for lane in range(L):
-                    a = _clip(buf[old, j, lane], S[_at(L, rl, lane)])
-                    d = D[src[lane], k, j] * dsc[j, lane]
-                    S[_at(L, ROW_T + j, lane)] = a
-                    S[_at(L, ROW_U + j, lane)] = a + d if live[lane] != 0.0 else 0.0
-        _save_sample(S, L, first, count, k, w0, dt, Qd, cmd, diag, nd, record, metrics,
-                     rec_tau, rec_cmd, rec_diag)
+                    buf[slot, j, lane] = cmd[j, lane]
+                if shared_d:  # one profile: no gather, so the lane loop vectorises
+                    dk = D[0, k, j]
+                    for lane in range(L):
+                        a = _clip(buf[old, j, lane], S[_at(L, rl, lane)])
+                        S[_at(L, ROW_T + j, lane)] = a
+                        S[_at(L, ROW_U + j, lane)] = (a + dk * dsc[j, lane] if live[lane] != 0.0
+                                                      else 0.0)
+                else:
+                    for lane in range(L):
+                        a = _clip(buf[old, j, lane], S[_at(L, rl, lane)])
+                        d = D[src[lane], k, j] * dsc[j, lane]
+                        S[_at(L, ROW_T + j, lane)] = a
+                        S[_at(L, ROW_U + j, lane)] = a + d if live[lane] != 0.0 else 0.0
+        # sample k's applied and commanded torque and diag into the trajectory, its terms into
+        # the metric sums. Written out here, not in an inlined function: an array passed into
+        # one is reference-counted there each period, and a batch's threads share these
+        # arrays' counters (atomic operations on one cache line)
+        if record:
+            for lane in range(count):
+                i = first + lane
+                for j in range(3):
+                    rec_tau[i, k, j] = S[_at(L, ROW_T + j, lane)]
+                    rec_cmd[i, k, j] = cmd[j, lane]
+                for r in range(nd):
+                    rec_diag[i, k, r] = diag[r, lane]
+        if metrics and k >= w0:
+            accumulate_metrics(S, L, (Qd[k, 0], Qd[k, 1], Qd[k, 2]), k, w0, dt)
+        if last:
+            break
         # 4. every lane's plant over the period (stopped lanes too: finite, and never read)
         rk4_lanes(S, L, h, substeps, coulomb, stops)
     for lane in range(count):
