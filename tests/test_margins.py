@@ -86,6 +86,19 @@ def test_stsmc_needs_rate_bound_computed_from_the_recorded_delta() -> None:
         assert twist.holds is bool(alpha > c[j] and lam >= need)
 
 
+def test_mass_diag_of_a_window_is_the_compiled_formula_per_sample() -> None:
+    """margins' M̂_jj over a window, on the whole column at once, equals the compiled
+    mass_diag_s called at each sample, bit for bit."""
+    arm = ct.CylindricalArm(m3=30.0)
+    res = ct.simulate(arm, ct.control.make("stsmc"), ct.reference.Sinusoid(
+        amplitude=(0.3, 0.1, 0.1), frequency=1.0, offset=(0.0, 0.4, 0.6)), 1.0, nominal=ARM)
+    mask = (res.t >= 0.25) & (res.t <= 0.75)
+    want = np.array([mass_diag_s(ARM.pack(), float(x3)) for x3 in res.q[mask, 2]])
+    got = margins._mass_diag(res, mask)
+    assert got.shape == want.shape == (int(mask.sum()), 3)
+    np.testing.assert_array_equal(got, want)
+
+
 def test_printed_laws_cannot_meet_the_condition_and_others_state_none() -> None:
     got = margins.margins(_run("smc-paper", 1.0))
     assert all(not m.holds and m.available < 0 for m in got)
@@ -102,10 +115,13 @@ def test_adaptive_gain_is_checked_pointwise() -> None:
 
 def test_bad_windows_are_named() -> None:
     res = _run("smc", 30.0)
-    with pytest.raises(ValueError, match="window"):
+    with pytest.raises(ValueError, match=r"window: need t_start < t_end"):
         margins.margins(res, window=(0.4, 0.1))
-    with pytest.raises(ValueError, match="holds no sample"):
+    # the metrics' window rule (cyltrack.metrics.window_mask): the samples they score
+    with pytest.raises(ValueError, match=r"window: \(2\.0, 3\.0\) holds 0 sample"):
         margins.margins(res, window=(2.0, 3.0))
+    with pytest.raises(ValueError, match="need at least 2"):
+        margins.margins(res, window=(0.1, 0.1 + 1e-4))
 
 
 def test_frame_has_the_columns_and_extra_constants() -> None:

@@ -244,3 +244,83 @@ def test_toml_syntax_and_missing_file(tmp_path: Path) -> None:
         scenarios.load(p)
     with pytest.raises(ScenarioError, match="cannot read the file"):
         scenarios.load(tmp_path / "absent.toml")
+
+
+def _summary_metric_by_metric(res, window, band, atol):
+    """summary's definition, written out as one public metric function per key (what summary
+    evaluated before it became one pass over the signals)."""
+    from cyltrack import metrics as m
+
+    t, e, tau, q, qd = res.t, res.e, res.tau, res.q, res.q_d
+    mask = m.window_mask(t, window)
+    tw, qw, qdw, ew = t[mask], q[mask], qd[mask], e[mask]
+    y0, yf = q[0], qdw[-1]
+    width = m._band_width(band, np.max(np.abs(qdw - y0), axis=0), yf, np.full(3, atol))
+    moving = np.max(np.abs(qdw - yf), axis=0) > 1e-9 * np.maximum(1.0, np.abs(yf))
+    lim = res.config["joint_limits"]
+    tau_max = res.config["saturation"]
+    nan = np.full(3, np.nan)
+    return {
+        "rmse": m.rmse(t, e, window=window), "mae": m.mae(t, e, window=window),
+        "max_abs_error": m.max_abs_error(t, e, window=window),
+        "iae": m.iae(t, e, window=window), "ise": m.ise(t, e, window=window),
+        "itae": m.itae(t, e, window=window),
+        "settling_time": m._settle_from_deviation(tw, ew, width),
+        "overshoot": np.where(moving, np.nan, m.overshoot(tw, qw, yf, y0)),
+        "rise_time": np.where(moving, np.nan, m.rise_time(tw, qw, yf, y0)),
+        "steady_state_error": m.steady_state_error(t, e, window=window),
+        "control_energy": m.control_energy(t, tau, window=window),
+        "rms_tau": m.rms_tau(t, tau, window=window), "peak_tau": m.peak_tau(t, tau, window=window),
+        "chattering": m.chattering(t, tau, window=window),
+        "saturation_fraction": (nan if tau_max is None
+                                else m.saturation_fraction(t, tau, tau_max, window=window)),
+        "limit_depth": m.limit_depth(t, q, lim["q_min"], lim["q_max"], window=window),
+        "limit_fraction": m.limit_fraction(t, q, lim["q_min"], lim["q_max"], window=window),
+    }
+
+
+@pytest.mark.parametrize("sid", ["physical/mismatch", "paper/disturbance"])
+def test_one_pass_summary_equals_the_metrics_one_by_one(sid: str) -> None:
+    """The score window's and the whole run's metrics of a real run, bit for bit those of the
+    public per-metric functions (NaN where they are NaN)."""
+    sc = scenarios.resolve(sid)
+    res = sc.simulate("asmc-nn")
+    assert sc.score_window(res) is not None
+    for window in (sc.score_window(res), None, (0.25, 0.75)):
+        got = res.metrics(window=window, band=sc.metrics_band, atol=sc.metrics_atol)
+        want = _summary_metric_by_metric(res, window, sc.metrics_band, sc.metrics_atol)
+        assert list(got) == list(want)
+        for k in want:
+            np.testing.assert_array_equal(got[k], want[k], err_msg=f"{sid} {window} {k}")
+            assert got[k].dtype == np.float64 and got[k].shape == (3,)
+
+
+def test_check_hands_its_prepared_runs_to_simulate() -> None:
+    """Scenario.check returns each controller's prepared run; simulating from it gives the
+    rollout simulate prepares itself, bit for bit."""
+    from cyltrack.sim.simulate import Prepared
+
+    sc = scenarios.resolve("physical/mismatch").with_duration(0.3)
+    names = ["smc", "asmc-nn"]
+    prepared = sc.check(names)
+    assert list(prepared) == names and all(isinstance(p, Prepared) for p in prepared.values())
+    for name in names:
+        a, b = sc.simulate(name, prepared[name]), sc.simulate(name)
+        for field_name in ("t", "q", "qd", "tau", "tau_cmd", "q_d", "d"):
+            np.testing.assert_array_equal(getattr(a, field_name), getattr(b, field_name))
+        assert a.diag.keys() == b.diag.keys()
+        for k in a.diag:
+            np.testing.assert_array_equal(a.diag[k], b.diag[k])
+        assert a.config == b.config and a.divergence == b.divergence
+    with pytest.raises(TypeError, match="prepared: expected a Prepared run"):
+        sc.simulate("smc", {"t": 0})  # type: ignore[arg-type]
+
+
+def test_score_window_is_the_whole_run_when_the_run_ends_first() -> None:
+    sc = scenarios.resolve("paper/disturbance")
+    assert sc.metrics_window is not None
+    lo, hi = sc.metrics_window
+    res = sc.with_duration(hi).simulate("pid")
+    assert sc.score_window(res) == (lo, hi)
+    short = sc.with_duration(lo + 0.1)  # with_duration drops the window; the scenario keeps it
+    assert sc.score_window(short.simulate("pid")) is None

@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from cyltrack.metrics import window_mask
 from cyltrack.validation import FloatArray
 
 #: fsmc: the fuzzy switching output's largest magnitude (:mod:`cyltrack.control.fsmc`: the
@@ -82,19 +83,6 @@ class Margin:
 COLUMNS = ("controller", "joint", "condition", "available", "required", "ratio", "holds")
 
 
-def _window(t: FloatArray, window: tuple[float, float] | None) -> Any:
-    if window is None:
-        return np.ones(t.shape[0], dtype=bool)
-    lo, hi = float(window[0]), float(window[1])
-    if not lo < hi:
-        raise ValueError(f"window: needs start < end, got {window!r}")
-    m = (t >= lo - 1e-12) & (t <= hi + 1e-12)
-    if not m.any():
-        raise ValueError(f"window: {window!r} holds no sample of the run (t from {t[0]:.6g} "
-                         f"to {t[-1]:.6g} s)")
-    return m
-
-
 def _gain(gains: dict[str, Any], name: str) -> FloatArray:
     return np.broadcast_to(np.asarray(gains[name], dtype=float), (3,))
 
@@ -104,7 +92,11 @@ def _mass_diag(result: Any, mask: Any) -> FloatArray:
     from cyltrack.model.dynamics import mass_diag_s
 
     model = result.delta_inputs[1]
-    return np.array([mass_diag_s(model, float(x3)) for x3 in np.asarray(result.q)[mask, 2]])
+    x3 = np.asarray(result.q, dtype=np.float64)[mask, 2]
+    # the engine's scalar formula on the whole column at once (its Python source, elementwise
+    # numpy: the same operations in the same order, so the same values as a call per sample)
+    m1, m2, m3 = mass_diag_s.py_func(model, x3)
+    return np.stack(np.broadcast_arrays(m1, m2, m3), axis=1).astype(np.float64)
 
 
 def margins(result: Any, window: tuple[float, float] | None = None) -> list[Margin]:
@@ -116,7 +108,7 @@ def margins(result: Any, window: tuple[float, float] | None = None) -> list[Marg
     name, gains = ctrl.get("name", ""), ctrl.get("gains", {})
     if delta is None or not len(result.t):
         return []
-    mask = _window(np.asarray(result.t), window)
+    mask = window_mask(np.asarray(result.t), window)  # the samples the metrics score
     d = np.asarray(delta)[mask]
     dmax = np.max(np.abs(d), axis=0)
     out: list[Margin] = []

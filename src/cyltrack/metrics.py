@@ -80,6 +80,7 @@ __all__ = [
     "settling_time",
     "steady_state_error",
     "summary",
+    "window_mask",
 ]
 
 METRIC_NAMES: Final[tuple[str, ...]] = (
@@ -129,6 +130,8 @@ m and N) the string lists joints 1, 2, 3 separated by ", "; otherwise it is one 
 _WINDOW_SLACK: Final = 1e-6
 # Relative spread of grid steps accepted as "uniform" by the FFT estimator.
 _UNIFORM_RTOL: Final = 1e-6
+# saturation_fraction's default relative tolerance (and summary's).
+_SATURATION_TOL: Final = 1e-9
 
 
 # --------------------------------------------------------------------------------------------
@@ -206,7 +209,9 @@ def _per_channel(name: str, value: ArrayLike, c: int) -> FloatArray:
     return arr
 
 
-def _window_mask(t: FloatArray, window: Window) -> NDArray[np.bool_]:
+def window_mask(t: FloatArray, window: Window) -> NDArray[np.bool_]:
+    """The samples of the grid ``t`` that ``window`` keeps (module docstring: bounds widened
+    by 1e-6 of the smallest step, at least 2 samples); every window of cyltrack is cut here."""
     if window is None:
         return np.ones(t.shape, dtype=bool)
     try:
@@ -247,7 +252,9 @@ def _prepare(
             f"{name} {np.shape(np.asarray(v))}" for name, v in signals.items()
         )
         raise ValueError(f"signals must have the same shape, got {shapes}")
-    mask = _window_mask(tt, window)
+    if window is None:  # the whole run: the arrays themselves, no masked copy
+        return tt, out, scalar_flags[0]
+    mask = window_mask(tt, window)
     return tt[mask], [a[mask] for a in out], scalar_flags[0]
 
 
@@ -279,19 +286,19 @@ def rmse(t: ArrayLike, e: ArrayLike, *, window: Window = None) -> FloatArray:
     A sample mean (the grid is uniform), not a time integral.
     """
     _, (ee,), scalar = _prepare(t, {"e": e}, window)
-    return _result(np.sqrt(np.mean(ee**2, axis=0)), scalar)
+    return _result(_root_mean(ee**2), scalar)
 
 
 def mae(t: ArrayLike, e: ArrayLike, *, window: Window = None) -> FloatArray:
     """Mean absolute error over the window's samples, ``mean_k |e_k|`` [unit of e]."""
     _, (ee,), scalar = _prepare(t, {"e": e}, window)
-    return _result(np.mean(np.abs(ee), axis=0), scalar)
+    return _result(_mean(np.abs(ee)), scalar)
 
 
 def max_abs_error(t: ArrayLike, e: ArrayLike, *, window: Window = None) -> FloatArray:
     """Largest absolute error over the window's samples, ``max_k |e_k|`` [unit of e]."""
     _, (ee,), scalar = _prepare(t, {"e": e}, window)
-    return _result(np.max(np.abs(ee), axis=0), scalar)
+    return _result(_max(np.abs(ee)), scalar)
 
 
 def iae(t: ArrayLike, e: ArrayLike, *, window: Window = None) -> FloatArray:
@@ -314,8 +321,7 @@ def itae(t: ArrayLike, e: ArrayLike, *, window: Window = None) -> FloatArray:
     Trapezoidal rule.
     """
     tw, (ee,), scalar = _prepare(t, {"e": e}, window)
-    weight = (tw - tw[0])[:, None]
-    return _result(trapezoid(weight * np.abs(ee), tw, axis=0), scalar)
+    return _result(_time_weighted(tw, np.abs(ee)), scalar)
 
 
 def steady_state_error(
@@ -329,10 +335,36 @@ def steady_state_error(
     """
     frac = _fraction("tail", tail, closed_right=True)
     tw, (ee,), scalar = _prepare(t, {"e": e}, window)
+    return _result(_tail_mean(tw, np.abs(ee), frac), scalar)
+
+
+# The kernels below are the metrics on validated, windowed (n, C) arrays: the public functions
+# and summary() share them, so a metric of summary() is the public function's bit for bit.
+
+def _mean(x: NDArray[np.float64] | NDArray[np.bool_]) -> FloatArray:
+    return np.asarray(np.mean(x, axis=0))
+
+
+def _root_mean(sq: FloatArray) -> FloatArray:
+    return np.asarray(np.sqrt(np.mean(sq, axis=0)))
+
+
+def _max(x: FloatArray) -> FloatArray:
+    return np.asarray(np.max(x, axis=0))
+
+
+def _time_weighted(tw: FloatArray, ab: FloatArray) -> FloatArray:
+    """∫ (t − t0) x dt (trapezoidal) of ``ab`` (n, C)."""
+    weight = (tw - tw[0])[:, None]
+    return trapezoid(weight * ab, tw, axis=0)
+
+
+def _tail_mean(tw: FloatArray, ab: FloatArray, frac: float) -> FloatArray:
+    """Mean of ``ab`` over the samples in the last ``frac`` of the window's span."""
     start = tw[-1] - frac * (tw[-1] - tw[0])
     slack = _WINDOW_SLACK * float(np.min(np.diff(tw)))
     keep = tw >= start - slack
-    return _result(np.mean(np.abs(ee[keep]), axis=0), scalar)
+    return _mean(ab[keep])
 
 
 # --------------------------------------------------------------------------------------------
@@ -443,12 +475,16 @@ def overshoot(
     _, (yw,), scalar = _prepare(t, {"y": y}, window)
     c = yw.shape[1]
     yf = _per_channel("y_final", y_final, c)
-    step = yf - _initial(y_initial, yw)
+    return _result(_overshoot(yw, yf, _initial(y_initial, yw)), scalar)
+
+
+def _overshoot(yw: FloatArray, yf: FloatArray, y0: FloatArray) -> FloatArray:
+    step = yf - y0
     sigma = np.sign(step)
     beyond = np.max(sigma[None, :] * (yw - yf[None, :]), axis=0)
     with np.errstate(divide="ignore", invalid="ignore"):
         pct = 100.0 * np.maximum(beyond, 0.0) / np.abs(step)
-    return _result(np.where(step != 0.0, pct, np.nan), scalar)
+    return np.asarray(np.where(step != 0.0, pct, np.nan))
 
 
 def _first_crossing(tw: FloatArray, g: FloatArray) -> float:
@@ -461,6 +497,16 @@ def _first_crossing(tw: FloatArray, g: FloatArray) -> float:
         return float(tw[0])
     g0, g1 = g[k - 1], g[k]
     return float(tw[k - 1] + (-g0 / (g1 - g0)) * (tw[k] - tw[k - 1]))
+
+
+def _rise_limits(rise: tuple[float, float]) -> tuple[float, float]:
+    try:
+        r_lo, r_hi = (float(r) for r in rise)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"rise: expected (lower, upper) fractions, got {rise!r}") from exc
+    if not (0.0 <= r_lo < r_hi <= 1.0):
+        raise ValueError(f"rise: need 0 <= lower < upper <= 1, got ({r_lo}, {r_hi})")
+    return r_lo, r_hi
 
 
 def rise_time(
@@ -480,26 +526,25 @@ def rise_time(
     the upper level is never reached within the window, or where Δ = 0. ``y_initial`` defaults
     to the first sample of ``y`` in the window; ``0 <= rise[0] < rise[1] <= 1``.
     """
-    try:
-        r_lo, r_hi = (float(r) for r in rise)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"rise: expected (lower, upper) fractions, got {rise!r}") from exc
-    if not (0.0 <= r_lo < r_hi <= 1.0):
-        raise ValueError(f"rise: need 0 <= lower < upper <= 1, got ({r_lo}, {r_hi})")
+    r_lo, r_hi = _rise_limits(rise)
     tw, (yw,), scalar = _prepare(t, {"y": y}, window)
     c = yw.shape[1]
     yf = _per_channel("y_final", y_final, c)
-    y0 = _initial(y_initial, yw)
+    return _result(_rise_time(tw, yw, yf, _initial(y_initial, yw), r_lo, r_hi), scalar)
+
+
+def _rise_time(tw: FloatArray, yw: FloatArray, yf: FloatArray, y0: FloatArray,
+               r_lo: float, r_hi: float) -> FloatArray:
     step = yf - y0
-    out = np.full(c, np.nan)
-    for j in range(c):
+    out = np.full(yw.shape[1], np.nan)
+    for j in range(yw.shape[1]):
         if step[j] == 0.0:
             continue
         sigma = math.copysign(1.0, step[j])
         t_lo = _first_crossing(tw, sigma * (yw[:, j] - (y0[j] + r_lo * step[j])))
         t_hi = _first_crossing(tw, sigma * (yw[:, j] - (y0[j] + r_hi * step[j])))
         out[j] = t_hi - t_lo
-    return _result(out, scalar)
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -519,13 +564,13 @@ def control_energy(t: ArrayLike, tau: ArrayLike, *, window: Window = None) -> Fl
 def rms_tau(t: ArrayLike, tau: ArrayLike, *, window: Window = None) -> FloatArray:
     """RMS torque over the window's samples, ``sqrt(mean_k τ_k²)`` [unit of τ]."""
     _, (tt,), scalar = _prepare(t, {"tau": tau}, window)
-    return _result(np.sqrt(np.mean(tt**2, axis=0)), scalar)
+    return _result(_root_mean(tt**2), scalar)
 
 
 def peak_tau(t: ArrayLike, tau: ArrayLike, *, window: Window = None) -> FloatArray:
     """Peak torque over the window's samples, ``max_k |τ_k|`` [unit of τ]."""
     _, (tt,), scalar = _prepare(t, {"tau": tau}, window)
-    return _result(np.max(np.abs(tt), axis=0), scalar)
+    return _result(_max(np.abs(tt)), scalar)
 
 
 def chattering(t: ArrayLike, tau: ArrayLike, *, window: Window = None) -> FloatArray:
@@ -536,8 +581,12 @@ def chattering(t: ArrayLike, tau: ArrayLike, *, window: Window = None) -> FloatA
     only through what the samples resolve, so compare runs on the same ``dt_control``.
     """
     tw, (tt,), scalar = _prepare(t, {"tau": tau}, window)
+    return _result(_chattering(tw, tt), scalar)
+
+
+def _chattering(tw: FloatArray, tt: FloatArray) -> FloatArray:
     total_variation = np.sum(np.abs(np.diff(tt, axis=0)), axis=0)
-    return _result(total_variation / (tw[-1] - tw[0]), scalar)
+    return np.asarray(total_variation / (tw[-1] - tw[0]))
 
 
 def chattering_hf_share(
@@ -586,7 +635,7 @@ def chattering_hf_share(
 
 
 def saturation_fraction(
-    t: ArrayLike, tau: ArrayLike, tau_max: ArrayLike, tol: float = 1e-9, *,
+    t: ArrayLike, tau: ArrayLike, tau_max: ArrayLike, tol: float = _SATURATION_TOL, *,
     window: Window = None,
 ) -> FloatArray:
     """Share of the window's samples at the actuator limit, ``mean_k [|τ_k| >= τ_max(1 − tol)]``.
@@ -601,11 +650,19 @@ def saturation_fraction(
     if not (0.0 <= rel < 1.0):
         raise ValueError(f"tol: must lie in [0, 1), got {rel}")
     _, (tt,), scalar = _prepare(t, {"tau": tau}, window)
-    limit = _per_channel("tau_max", tau_max, tt.shape[1])
+    return _result(_saturation_fraction(np.abs(tt), _tau_limit(tau_max, tt.shape[1]), rel),
+                   scalar)
+
+
+def _tau_limit(tau_max: ArrayLike, c: int) -> FloatArray:
+    limit = _per_channel("tau_max", tau_max, c)
     if np.any(limit <= 0.0):
         raise ValueError(f"tau_max: must be > 0, got {limit}")
-    at_limit = np.abs(tt) >= limit[None, :] * (1.0 - rel)
-    return _result(np.mean(at_limit, axis=0), scalar)
+    return limit
+
+
+def _saturation_fraction(ab: FloatArray, limit: FloatArray, rel: float) -> FloatArray:
+    return _mean(ab >= limit[None, :] * (1.0 - rel))
 
 
 def limit_excursion(q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike) -> FloatArray:
@@ -624,14 +681,18 @@ def limit_depth(t: ArrayLike, q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike, 
     """The deepest excursion beyond the joint limits over the window, ``max(0, max_k
     limit_excursion)`` (rad, m; 0 where the joint stayed within them)."""
     _, (qq,), scalar = _prepare(t, {"q": q}, window)
-    return _result(np.max(limit_excursion(qq, q_min, q_max), axis=0, initial=0.0), scalar)
+    return _result(_depth(limit_excursion(qq, q_min, q_max)), scalar)
+
+
+def _depth(excursion: FloatArray) -> FloatArray:
+    return np.asarray(np.max(excursion, axis=0, initial=0.0))
 
 
 def limit_fraction(t: ArrayLike, q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike, *,
                    window: Window = None) -> FloatArray:
     """The share of the window's samples outside the joint limits (dimensionless, [0, 1])."""
     _, (qq,), scalar = _prepare(t, {"q": q}, window)
-    return _result(np.mean(limit_excursion(qq, q_min, q_max) > 0.0, axis=0), scalar)
+    return _result(_mean(limit_excursion(qq, q_min, q_max) > 0.0), scalar)
 
 
 # --------------------------------------------------------------------------------------------
@@ -689,17 +750,24 @@ def summary(
             f"got {np.shape(np.asarray(tau))}"
         )
     c = ee.shape[1]
-    mask = _window_mask(tt, window)
+    mask = None if window is None else window_mask(tt, window)
     frac = _fraction("band", band, closed_right=False)
     atol_arr = _check_atol(atol, c)
 
+    # One pass: every signal is validated and windowed once, |e|, e², |τ|, τ² computed once, and
+    # the public functions' kernels applied to them (so each value is theirs bit for bit).
+    def win(a: FloatArray) -> FloatArray:
+        return a if mask is None else a[mask]
+
+    tw, ew, tauw = win(tt), win(ee), win(taus)
+    abs_e, sq_e = np.abs(ew), ew**2
     out: dict[str, FloatArray] = {
-        "rmse": rmse(tt, e, window=window),
-        "mae": mae(tt, e, window=window),
-        "max_abs_error": max_abs_error(tt, e, window=window),
-        "iae": iae(tt, e, window=window),
-        "ise": ise(tt, e, window=window),
-        "itae": itae(tt, e, window=window),
+        "rmse": _root_mean(sq_e),
+        "mae": _mean(abs_e),
+        "max_abs_error": _max(abs_e),
+        "iae": trapezoid(abs_e, tw, axis=0),
+        "ise": trapezoid(sq_e, tw, axis=0),
+        "itae": _time_weighted(tw, abs_e),
     }
 
     qq: FloatArray | None = None
@@ -717,34 +785,38 @@ def summary(
     if qd is None and qq is not None:
         qd = qq + ee
 
-    nan = _result(np.full(c, np.nan), scalar)
+    nan = np.full(c, np.nan)
+    qw: FloatArray | None = None
     if qq is None or qd is None:
         out["settling_time"] = nan
         out["overshoot"] = nan.copy()
         out["rise_time"] = nan.copy()
     else:
-        tw, qw, qdw, ew = tt[mask], qq[mask], qd[mask], ee[mask]
+        qw, qdw = win(qq), win(qd)
         y0 = qw[0].copy() if q0 is None else _per_channel("q0", q0, c)
         yf = qdw[-1]
         excursion = np.max(np.abs(qdw - y0[None, :]), axis=0)
         width = _band_width(frac, excursion, yf, atol_arr)
-        out["settling_time"] = _result(_settle_from_deviation(tw, ew, width), scalar)
+        out["settling_time"] = _settle_from_deviation(tw, ew, width)
         moving = np.max(np.abs(qdw - yf[None, :]), axis=0) > 1e-9 * np.maximum(1.0, np.abs(yf))
-        out["overshoot"] = _result(np.where(moving, np.nan, overshoot(tw, qw, yf, y0)), scalar)
-        out["rise_time"] = _result(np.where(moving, np.nan,
-                                            rise_time(tw, qw, yf, y0, rise=rise)), scalar)
+        r_lo, r_hi = _rise_limits(rise)
+        out["overshoot"] = np.where(moving, np.nan, _overshoot(qw, yf, y0))
+        out["rise_time"] = np.where(moving, np.nan, _rise_time(tw, qw, yf, y0, r_lo, r_hi))
 
-    out["steady_state_error"] = steady_state_error(tt, e, tail=tail, window=window)
-    out["control_energy"] = control_energy(tt, tau, window=window)
-    out["rms_tau"] = rms_tau(tt, tau, window=window)
-    out["peak_tau"] = peak_tau(tt, tau, window=window)
-    out["chattering"] = chattering(tt, tau, window=window)
+    out["steady_state_error"] = _tail_mean(tw, abs_e, _fraction("tail", tail, closed_right=True))
+    abs_tau, sq_tau = np.abs(tauw), tauw**2
+    out["control_energy"] = trapezoid(sq_tau, tw, axis=0)
+    out["rms_tau"] = _root_mean(sq_tau)
+    out["peak_tau"] = _max(abs_tau)
+    out["chattering"] = _chattering(tw, tauw)
     out["saturation_fraction"] = (
-        nan.copy() if tau_max is None else saturation_fraction(tt, tau, tau_max, window=window)
+        nan.copy() if tau_max is None
+        else _saturation_fraction(abs_tau, _tau_limit(tau_max, c), _SATURATION_TOL)
     )
-    if qq is not None and q_min is not None and q_max is not None:
-        out["limit_depth"] = limit_depth(tt, qq, q_min, q_max, window=window)
-        out["limit_fraction"] = limit_fraction(tt, qq, q_min, q_max, window=window)
+    if qw is not None and q_min is not None and q_max is not None:
+        beyond = limit_excursion(qw, q_min, q_max)
+        out["limit_depth"] = _depth(beyond)
+        out["limit_fraction"] = _mean(beyond > 0.0)
     else:
         out["limit_depth"], out["limit_fraction"] = nan.copy(), nan.copy()
-    return {name: out[name] for name in METRIC_NAMES}
+    return {name: _result(out[name], scalar) for name in METRIC_NAMES}

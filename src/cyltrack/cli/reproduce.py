@@ -52,7 +52,7 @@ from cyltrack.cli.app import (
 )
 from cyltrack.model.paper import PaperArm, paper_sinusoid
 from cyltrack.sim.result import Result
-from cyltrack.sim.simulate import simulate
+from cyltrack.sim.simulate import Prepared, simulate
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -81,22 +81,29 @@ def _check_controllers(names: list[str]) -> None:
 
 
 def _resolve(specs: list[str], duration: float | None,
-             ctrls: list[str] | None = None) -> list[Scenario]:
+             ctrls: list[str] | None = None,
+             prepared: dict[str, dict[str, Prepared]] | None = None) -> list[Scenario]:
     """The scenarios, each checked as a run with ``ctrls`` (else its own list, else the
-    defaults) would check it (``Scenario.check``): bad input is found before any work."""
+    defaults) would check it (``Scenario.check``): bad input is found before any work. With
+    ``prepared``, the checked runs are kept there (scenario id → controller → run) for
+    :func:`simulate_all`."""
     from cyltrack import scenarios
     out = []
     for s in specs:
         sc = scenarios.resolve(s)
         sc = sc.with_duration(duration) if duration is not None else sc
-        sc.check(ctrls or list(sc.controllers or DEFAULT_CONTROLLERS))
+        runs = sc.check(ctrls or list(sc.controllers or DEFAULT_CONTROLLERS))
+        if prepared is not None:
+            prepared[sc.id] = runs
         out.append(sc)
     return out
 
 
-def simulate_all(scs: list[Scenario], ctrls: list[str] | None) -> Runs:
+def simulate_all(scs: list[Scenario], ctrls: list[str] | None,
+                 prepared: dict[str, dict[str, Prepared]] | None = None) -> Runs:
     """Every scenario with every controller (``ctrls``, else the scenario's own list, else
-    :data:`DEFAULT_CONTROLLERS`), with a rich progress bar."""
+    :data:`DEFAULT_CONTROLLERS`), with a rich progress bar; a run found in ``prepared`` (from
+    :func:`_resolve`) is taken from there (and dropped from it) instead of prepared again."""
     jobs = [(sc, c) for sc in scs
             for c in (ctrls or list(sc.controllers or DEFAULT_CONTROLLERS))]
     runs: Runs = {}
@@ -106,7 +113,7 @@ def simulate_all(scs: list[Scenario], ctrls: list[str] | None) -> Runs:
         task = progress.add_task("simulating", total=len(jobs))
         for sc, name in jobs:
             progress.update(task, description=escape(f"{sc.id} · {name}"))
-            res = sc.simulate(name)
+            res = sc.simulate(name, (prepared or {}).get(sc.id, {}).pop(name, None))
             runs.setdefault(sc.id, (sc, {}))[1][name] = res
             progress.advance(task)
         progress.update(task, description="simulated")
@@ -327,12 +334,8 @@ def write_outputs(runs: Runs, out: Path, *, controllers: list[str], command: str
 
 
 def _window(sc: Scenario, res: Result) -> tuple[float, float] | None:
-    """The scenario's metrics window, or the whole run where the run is shorter (as
-    ``Scenario.metrics``)."""
-    win = sc.metrics_window
-    if win is not None and res.t[-1] < win[1] - 1e-9:
-        return None
-    return win
+    """The window ``Scenario.metrics`` scores ``res`` over (:meth:`Scenario.score_window`)."""
+    return sc.score_window(res)
 
 
 def _diverged(runs: Runs) -> list[str]:
@@ -453,12 +456,13 @@ def run(
         named = controller_names(controller)
         if named:
             _check_controllers(named)
-        (sc,) = _resolve([scenario], duration, named)
+        prepared: dict[str, dict[str, Prepared]] = {}
+        (sc,) = _resolve([scenario], duration, named, prepared)
     except ValueError as exc:
         raise _bad(str(exc)) from None
     ctrls = named or list(sc.controllers or DEFAULT_CONTROLLERS)
     writable("out", out)
-    runs = simulate_all([sc], ctrls)
+    runs = simulate_all([sc], ctrls, prepared)
     df, _ = write_outputs(runs, out, controllers=ctrls, command=_command(), audit=audit,
                           pngs=pngs,
                           samples=samples, seed=seed)

@@ -44,7 +44,14 @@ from cyltrack.sim.disturbance import (
     Step,
 )
 from cyltrack.sim.result import Result
-from cyltrack.sim.simulate import check_size, multisine_terms, prepare, simulate
+from cyltrack.sim.simulate import (
+    Prepared,
+    check_size,
+    multisine_terms,
+    prepare,
+    run_prepared,
+    simulate,
+)
 from cyltrack.stats import RESOLUTION
 
 T = TypeVar("T")
@@ -114,33 +121,51 @@ class Scenario:
         """Controller ``name`` with this scenario's gain overrides (if any)."""
         return control.make(name, **self.gains.get(name, {}))
 
-    def simulate(self, name: str) -> Result:
-        """One rollout of controller ``name`` on this scenario."""
-        return simulate(self.plant, self.controller(name), self.reference, self.duration,
-                        **self.run_kwargs())
+    def simulate(self, name: str, prepared: Prepared | None = None) -> Result:
+        """One rollout of controller ``name`` on this scenario; ``prepared`` is its run as
+        :meth:`check` prepared it (returned there), so that a checked run is not prepared
+        again (None: prepare it here)."""
+        if prepared is None:
+            return simulate(self.plant, self.controller(name), self.reference, self.duration,
+                            **self.run_kwargs())
+        if not isinstance(prepared, Prepared):
+            raise TypeError(f"prepared: expected a Prepared run (from Scenario.check) or None, "
+                            f"got {type(prepared).__name__}")
+        return run_prepared(self.plant, self.controller(name), self.model, prepared)
 
     def metrics(self, res: Result) -> dict[str, Any]:
         """Per-joint metrics of ``res`` over the scenario's window (the whole run where the run is
         shorter than the window: a shortened or diverged run)."""
+        return res.metrics(window=self.score_window(res), band=self.metrics_band,
+                           atol=self.metrics_atol)
+
+    def score_window(self, res: Result) -> tuple[float, float] | None:
+        """The window :meth:`metrics` scores ``res`` over: ``metrics_window``, or None (the
+        whole run) where it has none or the run ends before it does (shortened or diverged).
+        The one definition of the score window; ``cyltrack.sweep`` gives the batch engine its
+        start (:func:`cyltrack.sweep.montecarlo.window_start`), which keeps no end."""
         win = self.metrics_window
         if win is not None and res.t[-1] < win[1] - 1e-9:
-            win = None
-        return res.metrics(window=win, band=self.metrics_band, atol=self.metrics_atol)
+            return None
+        return win
 
-    def check(self, controllers: Sequence[str]) -> None:
+    def check(self, controllers: Sequence[str]) -> dict[str, Prepared]:
         """Every check a run of this scenario with ``controllers`` makes, without running it:
         the controllers and their gains, the reference, disturbances and noise sampled on the
         control grid, each law's set-up for the run (:func:`cyltrack.sim.simulate.prepare`).
-        Raises :class:`ScenarioError`."""
+        Returns each controller's prepared run (for :meth:`simulate`). Raises
+        :class:`ScenarioError`."""
         source = self.source or self.id
+        out: dict[str, Prepared] = {}
         for i, name in enumerate(controllers):
             if not _known(name):
                 raise ScenarioError(source, f"controllers[{i}]", f"unknown controller {name!r}; "
                                     f"known: {sorted(control.names())} or 'module:Class'")
             ctrl = _build(source, f"gains.{name}", lambda n=name: self.controller(n))  # type: ignore[misc]
-            _build(source, "", lambda c=ctrl: prepare(  # type: ignore[misc]
+            out[name] = _build(source, "", lambda c=ctrl: prepare(  # type: ignore[misc]
                 self.plant, c, self.reference, self.duration, **self.run_kwargs()),
                 _RUN_KEYS)
+        return out
 
     def with_duration(self, duration: float) -> Scenario:
         """The same scenario run for ``duration`` s (e.g. a quick look); a metrics window that no

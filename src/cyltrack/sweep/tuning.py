@@ -561,7 +561,7 @@ def evaluate(sc: Any, controller: str, gains: Mapping[str, Any], items: Sequence
         tr = res.trajectories
         assert tr is not None
         # the window's samples as cyltrack.metrics selects them (contiguous on a uniform grid)
-        idx = np.flatnonzero(metrics._window_mask(res.t, window))
+        idx = np.flatnonzero(metrics.window_mask(res.t, window))
         b = a + len(part)
         rows = np.ascontiguousarray(res.status[:, 0], dtype=np.int64)
         # the first sample at or after peak_from (a rounding's tolerance on the grid)
