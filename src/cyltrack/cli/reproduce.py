@@ -476,6 +476,7 @@ def run(
 def network_lines(runs: Runs) -> list[str]:
     """One line per neural law's run: its regressor's rank and condition
     (:func:`cyltrack.control.regressor.regressor_stats`, over the whole run)."""
+    from cyltrack._blas import blas_threads
     from cyltrack.control.regressor import has_network, regressor_stats
     out = []
     for sid, (sc, results) in runs.items():
@@ -483,7 +484,11 @@ def network_lines(runs: Runs) -> list[str]:
             ctrl = sc.controller(name)
             if not has_network(ctrl) or res.divergence is not None or res.t.shape[0] < 2:
                 continue
-            out.append(f"{sid} · {name}: regressor Φ {regressor_stats(res, ctrl).summary()}")
+            # a tall, skinny SVD: one thread is as fast, and a second one waits on a shared
+            # machine (cyltrack._blas)
+            with blas_threads(1):
+                stats = regressor_stats(res, ctrl)
+            out.append(f"{sid} · {name}: regressor Φ {stats.summary()}")
     return out
 
 
