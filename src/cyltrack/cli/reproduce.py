@@ -476,7 +476,8 @@ def run(
 def network_lines(runs: Runs) -> list[str]:
     """One line per neural law's run: its regressor's rank and condition
     (:func:`cyltrack.control.regressor.regressor_stats`, over the whole run)."""
-    from cyltrack._blas import blas_threads
+    from threadpoolctl import threadpool_limits
+
     from cyltrack.control.regressor import has_network, regressor_stats
     out = []
     for sid, (sc, results) in runs.items():
@@ -484,9 +485,9 @@ def network_lines(runs: Runs) -> list[str]:
             ctrl = sc.controller(name)
             if not has_network(ctrl) or res.divergence is not None or res.t.shape[0] < 2:
                 continue
-            # a tall, skinny SVD: one thread is as fast, and a second one waits on a shared
-            # machine (cyltrack._blas)
-            with blas_threads(1):
+            # a tall, skinny SVD: one BLAS thread is as fast, and on a shared 2-vCPU machine a
+            # second one made each SVD take 0.4-0.9 s instead of 0.02-0.07 s, waiting for it
+            with threadpool_limits(limits=1, user_api="blas"):
                 stats = regressor_stats(res, ctrl)
             out.append(f"{sid} · {name}: regressor Φ {stats.summary()}")
     return out
