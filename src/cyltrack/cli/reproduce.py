@@ -51,6 +51,7 @@ from cyltrack.cli.app import (
     writable,
 )
 from cyltrack.model.paper import PaperArm, paper_sinusoid
+from cyltrack.sim import warmup
 from cyltrack.sim.result import Result
 from cyltrack.sim.simulate import simulate
 
@@ -376,6 +377,17 @@ GcodeOpt = Annotated[Path | None, typer.Option(
     help="G-code file for the demo print (default: the part shipped with cyltrack)")]
 
 
+def warmup_items(ctrls: list[str], *, audit: bool, samples: int) -> list[str]:
+    """What reproduce's warm-up process compiles (:mod:`cyltrack.sim.warmup`), in its order,
+    while this process compiles the single-rollout engine and runs from the first law on: the
+    batch engine of the paired samples, then the laws from the last (cyltrack's own only)."""
+    laws = [c for c in ctrls if control.is_builtin(control.resolve(c))]
+    items = ["batch"] if samples else []
+    items += [warmup.law_item(c) for c in reversed(laws)]
+    items += [warmup.law_item(c) for c in AUDIT_LAWS if audit and c not in laws]
+    return items
+
+
 @app.command()
 def reproduce(
     out: Annotated[Path, typer.Option(help="output directory")] = Path(OUT),
@@ -410,16 +422,20 @@ def reproduce(
     if gcode is not None and not gcode.is_file():
         raise _bad(f"gcode: no such file {str(gcode)!r}")
     writable("out", out)
-    runs = simulate_all(scs, ctrls)
-    printing, print_diverged = None, False
-    if demo:
-        try:
-            printing, print_diverged = demo_print(gcode or DEMO_GCODE, ctrls, out / "print")
-        except ValueError as exc:  # a malformed or unreachable G-code file
-            raise _bad(str(exc)) from None
-    _, claims = write_outputs(runs, out, controllers=ctrls, command=_command(), audit=audit,
-                              pngs=pngs,
-                              printing=printing, samples=samples, seed=seed)
+    warmup.start(warmup_items(ctrls, audit=audit, samples=samples))
+    try:
+        runs = simulate_all(scs, ctrls)
+        printing, print_diverged = None, False
+        if demo:
+            try:
+                printing, print_diverged = demo_print(gcode or DEMO_GCODE, ctrls, out / "print")
+            except ValueError as exc:  # a malformed or unreachable G-code file
+                raise _bad(str(exc)) from None
+        _, claims = write_outputs(runs, out, controllers=ctrls, command=_command(),
+                                  audit=audit, pngs=pngs, printing=printing, samples=samples,
+                                  seed=seed)
+    finally:
+        warmup.stop()
     console.print(cli_tables.claims_table(claims))
     if print_diverged:
         console.print("[yellow]diverged:[/yellow] a run of the demo print (see print/)")

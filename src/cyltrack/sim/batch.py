@@ -32,6 +32,7 @@ from numba import get_num_threads
 from cyltrack import validation as v
 from cyltrack.control.base import Controller
 from cyltrack.model.arm import CylindricalArm
+from cyltrack.sim import warmup
 from cyltrack.sim.disturbance import MeasurementNoise, check_disturbances, sample_disturbances
 from cyltrack.sim.engine import (
     BATCH_METRICS,
@@ -157,7 +158,9 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
                        for i, p in enumerate(plants)])
     R = N if keep_traj else 0
     traj = [np.empty((R, n1, 3)) for _ in range(4)] + [np.empty((R, n1, nd))]
+    warmup.wait("batch")  # a warm-up process may be compiling it
     engine = compiled(batch_rollouts)
+    warmup.wait(warmup.law_item(controller.name))
     p_model = nominal.pack().copy()
     gains = controller.gains.pack()
     for a in range(0, N, chunk):

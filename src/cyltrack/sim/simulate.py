@@ -18,6 +18,7 @@ from cyltrack.control.base import Controller
 from cyltrack.control.sampled import check_before_run
 from cyltrack.model.arm import CylindricalArm
 from cyltrack.model.dynamics import mass_diag_s
+from cyltrack.sim import warmup
 from cyltrack.sim.disturbance import (
     Disturbance,
     MeasurementNoise,
@@ -25,6 +26,7 @@ from cyltrack.sim.disturbance import (
     sample_disturbances,
 )
 from cyltrack.sim.engine import (
+    CACHE_LINE,
     LIM_CMD,
     LIM_CS,
     LIM_JHI,
@@ -34,7 +36,6 @@ from cyltrack.sim.engine import (
     LIM_TAU,
     NLIM,
     REASONS,
-    aligned_rows,
     compiled,
     rollout_one,
 )
@@ -365,6 +366,16 @@ def simulate(plant: CylindricalArm, controller: Controller, reference: Any, dura
                         on_divergence=on_divergence)
 
 
+def aligned_state(cols: int) -> FloatArray:
+    """A (1, cols) float64 array starting on a :data:`~cyltrack.sim.engine.CACHE_LINE`
+    boundary, as :func:`~cyltrack.sim.engine.aligned_rows` makes a batch's (which is compiled
+    for the batch's literal lane count: calling it from here compiled a second copy)."""
+    per = CACHE_LINE // 8
+    buf = np.empty(cols + per)
+    k = ((-buf.ctypes.data) % CACHE_LINE) // 8
+    return buf[k:k + cols].reshape((1, cols))
+
+
 def run_prepared(plant: CylindricalArm, controller: Controller, nominal: CylindricalArm,
                  prep: Prepared, *, on_divergence: str = "stop") -> Result:
     """Run a prepared run: ``prep.controller`` (what ``prepare`` made of ``controller`` for
@@ -381,10 +392,14 @@ def run_prepared(plant: CylindricalArm, controller: Controller, nominal: Cylindr
     events = np.zeros((1, 3, 3))
     # one lane: the law's state is (1, n_s), on a cache line as in a batch
     state0 = np.asarray(controller.initial_state(nominal.params, prep.dt), dtype=np.float64)
-    state = aligned_rows(1, state0.shape[0])
+    state = aligned_state(state0.shape[0])
     state[0] = state0
     noise = (prep.Nq[None], prep.Nqd[None]) if prep.Nq.shape[0] else (np.zeros((0, n1, 3)),) * 2
-    compiled(rollout_one)(
+    # the engine, then the law: each compiled here, or by a warm-up process that holds it
+    warmup.wait("one")
+    engine = compiled(rollout_one)
+    warmup.wait(warmup.law_item(controller.name))
+    engine(
         controller.law, plant.pack()[None].copy(), 0, 1, nominal.pack().copy(),
         controller.gains.pack(), state, prep.dt, prep.substeps, (prep.Qd, prep.Qdd, prep.Qddd),
         prep.D[None], np.ones((1, 3)), noise, prep.limits[None].copy(), prep.delay, prep.q0,
