@@ -267,16 +267,17 @@ def test_law_state_persists_and_counts_calls(monkeypatch: pytest.MonkeyPatch) ->
     ctrl = Clock()
     plant = _free_joint3_plant()
     prep = prepare(plant, ctrl, Constant((0.0, 0.4, 0.6)), n * dt, dt_control=dt)
-    # run_prepared copies initial_state into an array of aligned_rows: keep a handle on that
+    # run_prepared copies initial_state into an array of aligned_state: keep a handle on that
     seen: list[np.ndarray] = []
+    module = sys.modules["cyltrack.sim.simulate"]  # cyltrack.sim.simulate is the function there
+    real = module.aligned_state
 
-    def spy(rows: int, cols: int) -> np.ndarray:
-        a = aligned_rows(rows, cols)
+    def spy(cols: int) -> np.ndarray:
+        a = real(cols)
         seen.append(a)
         return a
 
-    # cyltrack.sim.simulate is the function there; the module is in sys.modules
-    monkeypatch.setattr(sys.modules["cyltrack.sim.simulate"], "aligned_rows", spy)
+    monkeypatch.setattr(module, "aligned_state", spy)
     run_prepared(plant, ctrl, plant, prep)
     (state,) = seen
     assert state.shape == (1, ctrl.initial_state(plant.params, dt).shape[0])
@@ -294,6 +295,15 @@ def test_aligned_rows_start_on_a_cache_line(rows: int, cols: int) -> None:
         assert a.ctypes.data % CACHE_LINE == 0
         if cols % 8 == 0:
             assert all(a[r].ctypes.data % CACHE_LINE == 0 for r in range(rows))
+
+
+@pytest.mark.parametrize("cols", [1, 7, 896, 13])
+def test_a_single_rollouts_state_starts_on_a_cache_line(cols: int) -> None:
+    module = sys.modules["cyltrack.sim.simulate"]
+    for _ in range(8):
+        a = module.aligned_state(cols)
+        assert a.shape == (1, cols) and a.flags.c_contiguous and a.flags.writeable
+        assert a.ctypes.data % CACHE_LINE == 0
 
 
 def test_zoh_torque_is_held_constant_over_each_period() -> None:
