@@ -38,6 +38,10 @@ _LAZY = {
     "PaperArm": "cyltrack.model",
     "DivergenceError": "cyltrack.sim", "Result": "cyltrack.sim", "simulate": "cyltrack.sim",
     "simulate_batch": "cyltrack.sim.batch", "BatchResult": "cyltrack.sim.result",
+    # the subpackages a user reaches as ct.<name> (imported on first use: each costs time)
+    "scenarios": "cyltrack.scenarios", "sweep": "cyltrack.sweep", "margins": "cyltrack.margins",
+    "stats": "cyltrack.stats", "printing": "cyltrack.printing", "report": "cyltrack.report",
+    "runtime": "cyltrack.runtime",
 }
 
 

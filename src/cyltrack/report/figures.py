@@ -16,17 +16,27 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+from cyltrack.sim.result import Result
+from cyltrack.validation import FloatArray
 
-from cyltrack.sim.result import Result  # noqa: E402
-from cyltrack.validation import FloatArray  # noqa: E402
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+
+def _pyplot() -> Any:
+    """matplotlib's pyplot on the Agg backend, imported when a PNG is drawn: the specs and the
+    interactive report need none of it, and importing it took ~0.7 s of every ``cyltrack run``
+    (AMD EPYC, cProfile)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 JOINTS = ("θ1 [rad]", "q2 [m]", "q3 [m]")
 ERRORS = ("e1 [rad]", "e2 [m]", "e3 [m]")
@@ -220,8 +230,9 @@ def envelope(x: FloatArray, y: FloatArray, max_points: int) -> tuple[FloatArray,
 def to_matplotlib(spec: FigureSpec) -> Figure:
     """Draw a spec: one axes per panel, one matplotlib line per :class:`Line` (vertical markers
     and contours are not lines)."""
-    fig, axes = plt.subplots(spec.nrows, spec.ncols, squeeze=False, constrained_layout=True,
-                             figsize=(4.4 * spec.ncols, 3.1 * spec.nrows))
+    fig, axes = _pyplot().subplots(spec.nrows, spec.ncols, squeeze=False,
+                                   constrained_layout=True,
+                                   figsize=(4.4 * spec.ncols, 3.1 * spec.nrows))
     flat = axes.ravel()
     for ax, panel in zip(flat, spec.panels, strict=False):
         for ln in panel.lines:
@@ -254,7 +265,7 @@ def save(fig: Figure, path: Path) -> Path:
     """Write ``fig`` as an image (format from the suffix) and close it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _pyplot().close(fig)
     return path
 
 
@@ -307,7 +318,7 @@ def plot_batch(batch: Any, metric: str = "rmse", title: str = "") -> Figure:
         raise ValueError("plot: the batch kept no metrics; run it with save='metrics' or 'both'")
     ok = ~batch.diverged
     vals = batch.metrics[ok, BATCH_METRICS.index(metric), :]
-    fig, axes = plt.subplots(1, 3, figsize=(11, 3.2), constrained_layout=True)
+    fig, axes = _pyplot().subplots(1, 3, figsize=(11, 3.2), constrained_layout=True)
     for j, ax in enumerate(axes):
         ax.hist(vals[:, j], bins=min(40, max(5, int(np.sqrt(max(len(vals), 1))))))
         ax.set_xlabel(f"{metric}, joint {j + 1}")
