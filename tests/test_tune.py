@@ -293,3 +293,20 @@ def test_cli_tune_judges_on_held_out_plants_and_prints_a_toml_table(tmp_path: Pa
     bad = CliRunner().invoke(app, ["tune", "physical/disturbance", "--controller", "smc",
                                    "--tau-max", "1,2", "--out", str(tmp_path)])
     assert bad.exit_code == 2 and "tau-max: expected one number or one per joint" in bad.output
+
+
+def test_a_point_the_law_rejects_is_an_infeasible_trial_not_a_crash(tmp_path: Path) -> None:
+    # asmc-gain's k0 must lie in [k_min, k_max] = [0, 100] on joint 1: a box wholly beyond it
+    # makes every trial a point the gains reject, which the study records and goes past
+    space = {"k0_1": (150.0, 200.0)}
+    study, base = tuning.tune_study(SC, "asmc-gain", trials=2, space=space,
+                                    storage=f"sqlite:///{tmp_path / 't.db'}", **KW)
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(done) == 2
+    for t in done:
+        assert t.params["k0_1"] >= 150.0
+        assert t.user_attrs["feasible"] is False
+        assert "k0: joint 1 must lie in [k_min, k_max]" in t.user_attrs["invalid"]
+        assert all(c > 0 for c in t.user_attrs["constraints"])
+    r = tuning.study_result(study, "asmc-gain", base)
+    assert not r.feasible

@@ -775,7 +775,18 @@ def tune_study(scenario: Any, controller: str, *, trials: int = 20, objective: s
 
     def run_trial(trial: optuna.Trial) -> float:
         params = {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in s.space.items()}
-        ev = s.evaluate({**s.base, **gains_from_params(controller, params, s.base)})
+        gains = {**s.base, **gains_from_params(controller, params, s.base)}
+        try:
+            # the box is per field; a law may constrain its fields jointly (asmc-gain's k0
+            # within [k_min, k_max]): a point it rejects is an infeasible trial, not a failed
+            # benchmark (the base passed this check when the study began)
+            control.make(controller, **gains)
+        except ValueError as exc:
+            trial.set_user_attr("constraints", [_CAP] * len(CONSTRAINT_NAMES))
+            trial.set_user_attr("feasible", False)
+            trial.set_user_attr("invalid", str(exc))
+            return float(s.divergence_value)
+        ev = s.evaluate(gains)
         _record(trial, ev, s.limits)
         return ev.score(s.divergence_value)
 
