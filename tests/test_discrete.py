@@ -29,7 +29,7 @@ from cyltrack.control.sampled import (
     pd_matrix,
     pid_matrix,
 )
-from cyltrack.control.sliding import implicit_step
+from cyltrack.control.sliding import implicit_feedback, implicit_sign_feedback, implicit_step
 from cyltrack.control.stsmc import implicit_twisting_step
 from cyltrack.model import CylindricalArm
 from cyltrack.model.params import ArmParameters
@@ -376,3 +376,20 @@ def test_implicit_law_follows_the_deadbeat_closed_form(name: str) -> None:
     assert ratio == pytest.approx(z, rel=1e-9)
     assert np.all(np.diff(res.e[:n, 1]) < 0) and res.e[n - 1, 1] > 0  # no overshoot
     assert res.e[n - 1, 1] < 0.06 * e0
+
+
+def test_the_branch_free_sign_step_gives_the_bits_of_the_general_one() -> None:
+    # the default SMC loop uses implicit_sign_feedback (selects, so it vectorises); it must be
+    # implicit_feedback with the sign switch bit for bit: inside and outside the band, on its
+    # edge, at 0 and -0, without switching gain (k = 0), and NaN stays NaN
+    rng = np.random.default_rng(7)
+    hm = 1e-3 / 0.4
+    cases = [(s, k, kd) for s in (0.0, -0.0, 1e-9, -1e-9, 0.02, -0.02, 0.2, -3.0,
+                                  50.0 * hm, -50.0 * hm, math.inf, -math.inf)
+             for k, kd in ((50.0, 500.0), (0.0, 500.0), (50.0, 0.0))]
+    cases += [(float(s), 50.0, 700.0) for s in rng.normal(0.0, 0.2, 200)]
+    for s, k, kd in cases:
+        got = implicit_sign_feedback(s, k, kd, hm)
+        want = implicit_feedback(s, 0.0, 0.01, k, kd, hm)
+        assert (math.isnan(got) and math.isnan(want)) or got == want, (s, k, kd, got, want)
+    assert math.isnan(implicit_sign_feedback(math.nan, 50.0, 500.0, hm))
