@@ -419,7 +419,9 @@ def reproduce(
     ctrls = controller_names(controller) or list(DEFAULT_CONTROLLERS)
     try:
         _check_controllers(ctrls)
-        scs = _resolve(ids, duration, ctrls)
+        # the runs the check prepares are the ones simulate_all runs: prepared once
+        prepared: dict[str, dict[str, Prepared]] = {}
+        scs = _resolve(ids, duration, ctrls, prepared)
     except ValueError as exc:
         raise _bad(str(exc)) from None
     if gcode is not None and not gcode.is_file():
@@ -427,7 +429,7 @@ def reproduce(
     writable("out", out)
     warmup.start(warmup_items(ctrls, audit=audit, samples=samples))
     try:
-        runs = simulate_all(scs, ctrls)
+        runs = simulate_all(scs, ctrls, prepared)
         printing, print_diverged = None, False
         if demo:
             try:
