@@ -26,7 +26,13 @@ from cyltrack.control.rbf import (
     orbit_cover,
     rbf_centres,
 )
-from cyltrack.control.regressor import RANK_RTOL, regressor, regressor_stats
+from cyltrack.control.regressor import (
+    GRAM_CONDITION,
+    RANK_RTOL,
+    regressor,
+    regressor_stats,
+    spectra,
+)
 from cyltrack.model import CylindricalArm
 from cyltrack.reference import Constant, Sinusoid
 from cyltrack.sim import Step, simulate
@@ -254,6 +260,30 @@ def test_regressor_stats_against_numpy_svd(bias: str) -> None:
     assert st.condition_with_bias == pytest.approx(sv1[0] / sv1[-1], rel=1e-8)
     w = regressor_stats(res, ctrl, window=(0.1, 0.2))
     assert w.n_samples == int(np.sum((res.t >= 0.1 - 1e-12) & (res.t <= 0.2 + 1e-12)))
+    # fewer samples than features (no QR to take): the spectrum of the window's rows themselves
+    h = float(res.t[1] - res.t[0])
+    rows = (res.t >= 0.1 - 1e-12) & (res.t <= 0.1 + 4.5 * h)
+    few = regressor_stats(res, ctrl, window=(0.1, 0.1 + 4.5 * h))
+    assert few.n_samples == int(rows.sum()) == 5
+    want = np.linalg.svd(phi[rows], compute_uv=False)
+    # a 5-sample window is ill conditioned: the inputs' rounding moves each σ by ~eps·σ_1
+    np.testing.assert_allclose(few.singular_values, want, rtol=1e-10, atol=1e-13 * want[0])
+
+
+@pytest.mark.parametrize("cond", [1.0, 50.0, 1e4, 1e9])
+def test_spectra_against_numpy_svd(cond: float) -> None:
+    """Both factors (the Gram matrix's below GRAM_CONDITION, Householder QR above): a 2000 × 12
+    matrix with singular values spread log-evenly over [1/cond, 1], and its first 11 columns,
+    against numpy's SVD of the matrices themselves, each σ to 1e-10 of itself plus eps·σ_1·m."""
+    rng = np.random.default_rng(7)
+    u, _ = np.linalg.qr(rng.standard_normal((2000, 12)))
+    v, _ = np.linalg.qr(rng.standard_normal((12, 12)))
+    a = (u * np.logspace(0.0, -math.log10(cond), 12)) @ v.T
+    sv_k, sv = spectra(a, 11)
+    for got, want in ((sv, np.linalg.svd(a, compute_uv=False)),
+                      (sv_k, np.linalg.svd(a[:, :11], compute_uv=False))):
+        np.testing.assert_allclose(got, want, rtol=1e-10, atol=12 * 2.2e-16 * want[0])
+    assert (cond <= GRAM_CONDITION) == (sv[0] <= GRAM_CONDITION * sv[-1])
 
 
 def test_regressor_stats_see_a_degenerate_network() -> None:

@@ -146,7 +146,25 @@ def trapezoid(y: FloatArray, x: FloatArray, axis: int = 0) -> FloatArray:
     d = np.diff(x)
     shape = [1] * y.ndim
     shape[axis] = d.shape[0]
+    if axis == 0 and y.ndim == 2:
+        return _trapezoid_terms(y, d).sum(axis=0)
     return (d.reshape(shape) * (y[1:] + y[:-1]) / 2.0).sum(axis=axis)
+
+
+def _trapezoid_terms(y: FloatArray, d: FloatArray) -> FloatArray:
+    """The trapezoidal rule's terms along axis 0, dx_k (y_k+1 + y_k) / 2: (n − 1, C)."""
+    return d[:, None] * (y[1:] + y[:-1]) / 2.0
+
+
+def _column_sums(*parts: FloatArray) -> list[FloatArray]:
+    """``part.sum(axis=0)`` of each (n, C_i) part, by one reduction of them side by side.
+
+    numpy adds the rows of an axis-0 reduction in order, one accumulator per column, whatever
+    the width, so each part's sums are those of its own call bit for bit; but it adds an
+    (n, 3) array three values at a time, and one pass over the parts side by side takes half
+    the time of a pass each."""
+    total = np.sum(np.concatenate(parts, axis=1), axis=0)
+    return np.split(total, np.cumsum([p.shape[1] for p in parts])[:-1])
 
 
 def _time_grid(t: ArrayLike) -> FloatArray:
@@ -235,6 +253,13 @@ def window_mask(t: FloatArray, window: Window) -> NDArray[np.bool_]:
     return mask
 
 
+def _window_slice(t: FloatArray, window: Window) -> slice:
+    """:func:`window_mask` as a slice: ``t`` is strictly increasing, so the samples a window
+    keeps are one run of them, and slicing them is a view, not a copy."""
+    kept = np.flatnonzero(window_mask(t, window))
+    return slice(int(kept[0]), int(kept[-1]) + 1)
+
+
 def _prepare(
     t: ArrayLike, signals: dict[str, ArrayLike], window: Window
 ) -> tuple[FloatArray, list[FloatArray], bool]:
@@ -254,8 +279,8 @@ def _prepare(
         raise ValueError(f"signals must have the same shape, got {shapes}")
     if window is None:  # the whole run: the arrays themselves, no masked copy
         return tt, out, scalar_flags[0]
-    mask = window_mask(tt, window)
-    return tt[mask], [a[mask] for a in out], scalar_flags[0]
+    rows = _window_slice(tt, window)
+    return tt[rows], [a[rows] for a in out], scalar_flags[0]
 
 
 def _result(values: FloatArray, scalar: bool) -> FloatArray:
@@ -349,14 +374,23 @@ def _root_mean(sq: FloatArray) -> FloatArray:
     return np.asarray(np.sqrt(np.mean(sq, axis=0)))
 
 
-def _max(x: FloatArray) -> FloatArray:
-    return np.asarray(np.max(x, axis=0))
+def _max(x: FloatArray, initial: float | None = None) -> FloatArray:
+    """The column maxima of x (N, C). numpy reduces axis 0 of a C-ordered (N, 3) array three
+    values at a time, ten times slower than a pass over each contiguous column. A maximum is
+    exact, so the pass's order can change only the sign of a zero maximum where +0 and −0 tie:
+    callers whose x can hold −0 add +0.0 to the result."""
+    xt = np.ascontiguousarray(x.T)
+    return np.asarray(np.max(xt, axis=1) if initial is None else
+                      np.max(xt, axis=1, initial=initial))
 
 
 def _time_weighted(tw: FloatArray, ab: FloatArray) -> FloatArray:
     """∫ (t − t0) x dt (trapezoidal) of ``ab`` (n, C)."""
-    weight = (tw - tw[0])[:, None]
-    return trapezoid(weight * ab, tw, axis=0)
+    return trapezoid(_weighted(tw, ab), tw, axis=0)
+
+
+def _weighted(tw: FloatArray, ab: FloatArray) -> FloatArray:
+    return (tw - tw[0])[:, None] * ab
 
 
 def _tail_mean(tw: FloatArray, ab: FloatArray, frac: float) -> FloatArray:
@@ -481,9 +515,10 @@ def overshoot(
 def _overshoot(yw: FloatArray, yf: FloatArray, y0: FloatArray) -> FloatArray:
     step = yf - y0
     sigma = np.sign(step)
-    beyond = np.max(sigma[None, :] * (yw - yf[None, :]), axis=0)
+    beyond = _max(sigma[None, :] * (yw - yf[None, :]))
     with np.errstate(divide="ignore", invalid="ignore"):
-        pct = 100.0 * np.maximum(beyond, 0.0) / np.abs(step)
+        # + 0.0: never an overshoot of −0 %
+        pct = 100.0 * (np.maximum(beyond, 0.0) + 0.0) / np.abs(step)
     return np.asarray(np.where(step != 0.0, pct, np.nan))
 
 
@@ -585,8 +620,13 @@ def chattering(t: ArrayLike, tau: ArrayLike, *, window: Window = None) -> FloatA
 
 
 def _chattering(tw: FloatArray, tt: FloatArray) -> FloatArray:
-    total_variation = np.sum(np.abs(np.diff(tt, axis=0)), axis=0)
+    total_variation = np.sum(_variation(tt), axis=0)
     return np.asarray(total_variation / (tw[-1] - tw[0]))
+
+
+def _variation(tt: FloatArray) -> FloatArray:
+    """|τ_k+1 − τ_k|: (n − 1, C)."""
+    return np.abs(np.diff(tt, axis=0))
 
 
 def chattering_hf_share(
@@ -662,7 +702,12 @@ def _tau_limit(tau_max: ArrayLike, c: int) -> FloatArray:
 
 
 def _saturation_fraction(ab: FloatArray, limit: FloatArray, rel: float) -> FloatArray:
-    return _mean(ab >= limit[None, :] * (1.0 - rel))
+    return _mean(_saturated(ab, limit, rel))
+
+
+def _saturated(ab: FloatArray, limit: FloatArray, rel: float) -> FloatArray:
+    """1.0 at the samples at the actuator limit, else 0.0 (a mean of it is their share)."""
+    return (ab >= limit[None, :] * (1.0 - rel)).astype(np.float64)
 
 
 def limit_excursion(q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike) -> FloatArray:
@@ -685,7 +730,7 @@ def limit_depth(t: ArrayLike, q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike, 
 
 
 def _depth(excursion: FloatArray) -> FloatArray:
-    return np.asarray(np.max(excursion, axis=0, initial=0.0))
+    return np.asarray(_max(excursion, initial=0.0) + 0.0)
 
 
 def limit_fraction(t: ArrayLike, q: ArrayLike, q_min: ArrayLike, q_max: ArrayLike, *,
@@ -750,25 +795,22 @@ def summary(
             f"got {np.shape(np.asarray(tau))}"
         )
     c = ee.shape[1]
-    mask = None if window is None else window_mask(tt, window)
+    rows = slice(None) if window is None else _window_slice(tt, window)
     frac = _fraction("band", band, closed_right=False)
     atol_arr = _check_atol(atol, c)
 
     # One pass: every signal is validated and windowed once, |e|, e², |τ|, τ² computed once, and
-    # the public functions' kernels applied to them (so each value is theirs bit for bit).
+    # the public functions' kernels applied to them (so each value is theirs bit for bit); the
+    # sums of the means and of the trapezoidal integrals are taken together (_column_sums).
     def win(a: FloatArray) -> FloatArray:
-        return a if mask is None else a[mask]
+        return a[rows]
 
     tw, ew, tauw = win(tt), win(ee), win(taus)
+    n = tw.shape[0]
+    d = np.diff(tw)
     abs_e, sq_e = np.abs(ew), ew**2
-    out: dict[str, FloatArray] = {
-        "rmse": _root_mean(sq_e),
-        "mae": _mean(abs_e),
-        "max_abs_error": _max(abs_e),
-        "iae": trapezoid(abs_e, tw, axis=0),
-        "ise": trapezoid(sq_e, tw, axis=0),
-        "itae": _time_weighted(tw, abs_e),
-    }
+    abs_tau, sq_tau = np.abs(tauw), tauw**2
+    out: dict[str, FloatArray] = {"max_abs_error": _max(abs_e)}
 
     qq: FloatArray | None = None
     qd: FloatArray | None = None
@@ -795,28 +837,38 @@ def summary(
         qw, qdw = win(qq), win(qd)
         y0 = qw[0].copy() if q0 is None else _per_channel("q0", q0, c)
         yf = qdw[-1]
-        excursion = np.max(np.abs(qdw - y0[None, :]), axis=0)
+        excursion = _max(np.abs(qdw - y0[None, :]))
         width = _band_width(frac, excursion, yf, atol_arr)
         out["settling_time"] = _settle_from_deviation(tw, ew, width)
-        moving = np.max(np.abs(qdw - yf[None, :]), axis=0) > 1e-9 * np.maximum(1.0, np.abs(yf))
+        moving = _max(np.abs(qdw - yf[None, :])) > 1e-9 * np.maximum(1.0, np.abs(yf))
         r_lo, r_hi = _rise_limits(rise)
         out["overshoot"] = np.where(moving, np.nan, _overshoot(qw, yf, y0))
         out["rise_time"] = np.where(moving, np.nan, _rise_time(tw, qw, yf, y0, r_lo, r_hi))
 
     out["steady_state_error"] = _tail_mean(tw, abs_e, _fraction("tail", tail, closed_right=True))
-    abs_tau, sq_tau = np.abs(tauw), tauw**2
-    out["control_energy"] = trapezoid(sq_tau, tw, axis=0)
-    out["rms_tau"] = _root_mean(sq_tau)
     out["peak_tau"] = _max(abs_tau)
-    out["chattering"] = _chattering(tw, tauw)
-    out["saturation_fraction"] = (
-        nan.copy() if tau_max is None
-        else _saturation_fraction(abs_tau, _tau_limit(tau_max, c), _SATURATION_TOL)
-    )
+
+    # the means' sums (over the n samples) and the integrals' (over the n − 1 intervals)
+    per_sample = [sq_e, abs_e, sq_tau]
+    if tau_max is not None:
+        per_sample.append(_saturated(abs_tau, _tau_limit(tau_max, c), _SATURATION_TOL))
+    beyond = None
     if qw is not None and q_min is not None and q_max is not None:
         beyond = limit_excursion(qw, q_min, q_max)
         out["limit_depth"] = _depth(beyond)
-        out["limit_fraction"] = _mean(beyond > 0.0)
+        per_sample.append((beyond > 0.0).astype(np.float64))
     else:
         out["limit_depth"], out["limit_fraction"] = nan.copy(), nan.copy()
+    sums = _column_sums(*per_sample)
+    # np.mean is the sum over the count: the same division
+    out["rmse"], out["mae"], out["rms_tau"] = np.sqrt(sums[0] / n), sums[1] / n, \
+        np.sqrt(sums[2] / n)
+    out["saturation_fraction"] = nan.copy() if tau_max is None else sums[3] / n
+    if beyond is not None:
+        out["limit_fraction"] = sums[-1] / n
+    integrals = _column_sums(_trapezoid_terms(abs_e, d), _trapezoid_terms(sq_e, d),
+                             _trapezoid_terms(_weighted(tw, abs_e), d),
+                             _trapezoid_terms(sq_tau, d), _variation(tauw))
+    out["iae"], out["ise"], out["itae"], out["control_energy"] = integrals[:4]
+    out["chattering"] = integrals[4] / (tw[-1] - tw[0])
     return {name: _result(out[name], scalar) for name in METRIC_NAMES}

@@ -6,7 +6,7 @@ over the run's N samples x_t = ((q_t − q_c)/q_s, q̇_t/q̇_s, s_t/s_s) (the re
 q̇; s as the law reported it) and the k centres placed (padding, and centres a degenerate orbit
 left unplaced, are not features). τ_NN = Φ W can only be what W's k columns span on the run, so
 what matters is how many independent directions Φ has, measured by its singular values
-σ_1 ≥ … ≥ σ_k (computed by numpy's SVD):
+σ_1 ≥ … ≥ σ_k (numpy's SVD of a triangular factor, :func:`spectra`):
 
 - ``rank``: the number of σ_i > :data:`RANK_RTOL` · σ_1 (a threshold rank);
 - ``entropy_rank``: exp(−Σ p_i ln p_i), p_i = σ_i / Σσ, the effective rank of O. Roy &
@@ -20,6 +20,8 @@ what matters is how many independent directions Φ has, measured by its singular
 
 from __future__ import annotations
 
+import math
+import sys
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +31,12 @@ from cyltrack.control.base import Controller
 from cyltrack.control.rbf import N_IN, rbf_centres
 from cyltrack.sim.result import Result
 from cyltrack.validation import FloatArray
+
+#: ln of the smallest normal float: exp of less is flushed to 0 in :func:`features`
+_LN_TINY = math.log(sys.float_info.min)
+
+#: the largest σ_1/σ_m of a regressor whose spectra :func:`spectra` takes from its Gram matrix
+GRAM_CONDITION = 100.0
 
 #: singular values above this fraction of the largest count towards ``rank``
 RANK_RTOL = 1.0e-6
@@ -57,12 +65,18 @@ class RegressorStats:
 
 def features(x: FloatArray, centres: FloatArray, width: float) -> FloatArray:
     """Φ (N × k): exp(−‖x_t − c_i‖² / (2 b²)) for inputs ``x`` (N × 9) and ``centres`` (k × 9),
-    by the direct formula (not the law's expanded, vectorised one)."""
+    by the direct formula (not the law's expanded, vectorised one), with the values below the
+    smallest normal float (about 2.2e-308) as 0."""
     from scipy.spatial.distance import cdist  # scipy is slow to import; only this needs it
 
     d2 = cdist(np.asarray(x, dtype=np.float64), np.asarray(centres, dtype=np.float64),
                "sqeuclidean")
-    return np.asarray(np.exp(-d2 / (2.0 * width * width)))
+    arg = -d2 / (2.0 * width * width)
+    # Below ln(smallest normal) exp underflows to a subnormal or 0, and libm's slow path for it
+    # took 3/4 of the time on a narrow orbit network (86 % of the entries): those are 0 here.
+    phi = np.zeros_like(arg)
+    np.exp(arg, out=phi, where=arg >= _LN_TINY)
+    return phi
 
 
 def has_network(controller: Controller) -> bool:
@@ -117,6 +131,34 @@ def regressor(result: Result, controller: Controller, *,
     return features(x, centres, b), phi0
 
 
+def spectra(a: FloatArray, k: int) -> tuple[FloatArray, FloatArray]:
+    """The singular values of ``a[:, :k]`` and of ``a`` (N × m, k ≤ m), from one triangular
+    factor R of a = QR (Q's columns orthonormal): a[:, :k] = Q R[:, :k], so its singular
+    values are those of R[:k, :k], and a's are R's.
+
+    R comes from the Cholesky factor of aᵀa when that is accurate, else from Householder QR
+    (numpy's, LAPACK's geqrf). Through the Gram matrix a singular value σ_i moves by about
+    eps·(σ_1/σ_i)²·σ_i, so the fast factor is kept only while σ_1/σ_m ≤ :data:`GRAM_CONDITION`
+    (errors ≤ 1e4·eps relative; σ_1/σ_m bounds a[:, :k]'s ratio too, the spectra interlacing).
+    On a 20001 × 52 regressor it is 2 ms against 20 ms for QR, on one thread."""
+    if a.shape[0] <= a.shape[1]:  # no taller than wide: no factor to gain by
+        return _svd(a[:, :k]), _svd(a)
+    try:
+        r: FloatArray = np.asarray(np.linalg.cholesky(a.T @ a).T, dtype=np.float64)
+        sv = _svd(r)
+        accurate = bool(sv[-1] > 0.0 and sv[0] <= GRAM_CONDITION * sv[-1])
+    except np.linalg.LinAlgError:  # aᵀa not positive definite in floating point
+        accurate = False
+    if not accurate:
+        r = np.asarray(np.linalg.qr(a, mode="r"), dtype=np.float64)
+        sv = _svd(r)
+    return _svd(r[:k, :k]), sv
+
+
+def _svd(a: FloatArray) -> FloatArray:
+    return np.asarray(np.linalg.svd(a, compute_uv=False), dtype=np.float64)
+
+
 def _condition(sv: FloatArray) -> float:
     return float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
 
@@ -126,14 +168,13 @@ def regressor_stats(result: Result, controller: Controller, *,
     """The singular values, ranks and condition numbers of ``result``'s regressor (module
     docstring); ``controller`` is the one the run was given (before ``for_run``)."""
     phi, phi0 = regressor(result, controller, window=window)
-    sv: FloatArray = np.asarray(np.linalg.svd(phi, compute_uv=False), dtype=np.float64)
+    a = phi if phi0 is None else np.hstack([phi, phi0[:, None]])
+    sv, sv1 = spectra(a, phi.shape[1])
     total = float(sv.sum())
     p = sv[sv > 0] / total if total > 0 else np.zeros(0)
     erank = float(np.exp(-np.sum(p * np.log(p)))) if p.size else 0.0
     with_bias = None
     if phi0 is not None:
-        sv1: FloatArray = np.asarray(np.linalg.svd(np.hstack([phi, phi0[:, None]]),
-                                                   compute_uv=False), dtype=np.float64)
         with_bias = _condition(sv1)
     return RegressorStats(n_samples=int(phi.shape[0]), n_features=int(phi.shape[1]),
                           singular_values=sv, rank=int(np.sum(sv > RANK_RTOL * sv[0])),

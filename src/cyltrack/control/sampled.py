@@ -200,11 +200,6 @@ def switching_records(law: str, nominal: ArmParameters, dt: float, *, kd: Sequen
     return out
 
 
-def spectral_radius(a: FloatArray) -> float:
-    """max |λ| over the eigenvalues of the square matrix ``a``."""
-    return float(np.max(np.abs(np.linalg.eigvals(a))))
-
-
 def pid_matrix(dt: float, inertia: float, kp: float, ki: float, kd: float,
                tf: float) -> FloatArray:
     """The sampled PID loop on one joint, x = (e, ė, I, y_prev) → x⁺ (module docstring), as the
@@ -264,7 +259,11 @@ def spectral_records(law: str, nominal: ArmParameters, dt: float, matrix: Any,
     m = inertia_range(nominal, q_min, q_max)
     out = []
     for j in range(3):
-        rho = max(spectral_radius(matrix(j, float(mj))) for mj in _inertia_grid(m[j]))
+        # one eigvals call over the grid's stack (numpy loops LAPACK's geev per matrix, so each
+        # spectrum is the one a call per matrix gives)
+        stack = np.stack([np.asarray(matrix(j, float(mj)), dtype=np.float64)
+                          for mj in _inertia_grid(m[j])])
+        rho = float(np.max(np.abs(np.linalg.eigvals(stack))))
         out.append(SampledDataRecord(law, j + 1, rho, SPECTRAL_BOUND, SPECTRAL))
     return out
 

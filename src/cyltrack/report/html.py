@@ -10,11 +10,15 @@ so.
 from __future__ import annotations
 
 import base64
+import functools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import jinja2
+import markupsafe
+import numpy as np
 import pandas as pd
 from plotly.offline import get_plotlyjs
 
@@ -173,9 +177,38 @@ where the error never settles. Also in <code>metrics.csv</code>.</p>
 """
 
 
+def _cell(v: object) -> str:
+    """A table cell's text: floats to 4 significant digits, missing values (NaN, None) blank."""
+    if v is None or (isinstance(v, float | np.floating) and math.isnan(v)):
+        return ""
+    if isinstance(v, float | np.floating):
+        return f"{v:.4g}"
+    return str(v)
+
+
 def _table(df: pd.DataFrame, table_id: str) -> str:
-    return df.to_html(index=False, na_rep="", float_format=lambda x: f"{x:.4g}",
-                      table_id=table_id, classes="data", border=0, escape=True)
+    """``df`` as an HTML table (what ``DataFrame.to_html(index=False)`` writes, with the cells
+    of :func:`_cell`, escaped), built directly: pandas' writer took 10 ms a table."""
+    esc = markupsafe.escape
+    head = "".join(f"<th>{esc(str(c))}</th>" for c in df.columns)
+    body = "\n".join("<tr>" + "".join(f"<td>{esc(_cell(v))}</td>" for v in row) + "</tr>"
+                     for row in df.itertuples(index=False, name=None))
+    return (f'<table class="dataframe data" id="{esc(table_id)}">\n<thead>\n'
+            f'<tr style="text-align: right;">{head}</tr>\n</thead>\n<tbody>\n{body}\n'
+            f"</tbody>\n</table>")
+
+
+@functools.cache
+def _plotly_js() -> str:
+    """plotly.js, inlined in every page (4.6 MB, read from plotly's package once a process)."""
+    return get_plotlyjs()
+
+
+@functools.cache
+def _template() -> jinja2.Template:
+    # compiling the template is a third of render's time; it never changes within a process
+    env = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
+    return env.from_string(TEMPLATE)
 
 
 def render(*, title: str, version: str, command: str, controllers: Sequence[str],
@@ -185,23 +218,22 @@ def render(*, title: str, version: str, command: str, controllers: Sequence[str]
            printing: PrintSection | None = None,
            tuned: Sequence[TunedSection] = ()) -> str:
     """The page as a string."""
-    env = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
-    tpl = env.from_string(TEMPLATE)
+    tpl = _template()
     secs = []
     for k, s in enumerate(sections):
         anchor = f"scenario-{k + 1}"
         secs.append({"id": s.id, "anchor": anchor, "description": s.description,
-                     "figures": [{"name": f.name, "div": jinja2.utils.markupsafe.Markup(
+                     "figures": [{"name": f.name, "div": markupsafe.Markup(
                          to_div(f))} for f in s.figures],
-                     "table": jinja2.utils.markupsafe.Markup(
+                     "table": markupsafe.Markup(
                          _table(s.metrics, f"metrics-{anchor}")),
-                     "margins": (jinja2.utils.markupsafe.Markup(
+                     "margins": (markupsafe.Markup(
                          _table(s.margins, f"margins-{anchor}"))
                          if s.margins is not None and len(s.margins) else None)})
-    markup = jinja2.utils.markupsafe.Markup
+    markup = markupsafe.Markup
     return tpl.render(
         title=title, version=version, command=command, controllers=list(controllers),
-        plotlyjs=markup(get_plotlyjs()), claims=claims, sections=secs,
+        plotlyjs=markup(_plotly_js()), claims=claims, sections=secs,
         metrics_table=markup(_table(metrics, "metrics-table")),
         audit_table=None if audit_table is None else markup(_table(audit_table, "audit-table")),
         audit_figures=[{"name": f.name, "div": markup(to_div(f))} for f in audit_figures],

@@ -52,7 +52,10 @@ BOUND_KEYS = ("q", "qd", "tau")
 def reference_range(Qd: FloatArray, Qdd: FloatArray) -> FloatArray:
     """The reference's part of the divergence bounds, (3, 3): its lowest and highest q_d and
     its largest |q̇_d| per joint, by rows. A run computes it once; a batch's plants share it."""
-    return np.stack([Qd.min(axis=0), Qd.max(axis=0), np.max(np.abs(Qdd), axis=0)])
+    # by contiguous rows: numpy reduces axis 0 of an (N, 3) array ten times slower (the
+    # extrema are exact, so only a ±0 tie could differ, and the bounds built on it cannot)
+    qd, qdd = np.ascontiguousarray(Qd.T), np.ascontiguousarray(Qdd.T)
+    return np.stack([qd.min(axis=1), qd.max(axis=1), np.max(np.abs(qdd), axis=1)])
 
 
 def divergence_bounds(plant: CylindricalArm, nominal: CylindricalArm, q0: FloatArray,
