@@ -109,7 +109,11 @@ SMC_FIELDS = ("lam", "k", "kd", "eps", "switch", "discretisation")
 G_SMC = SMCGains.offsets(*SMC_FIELDS)
 
 
-@njit(cache=True, inline="always")
+# The general loops are called, not inlined: numba types and lowers an inlined function again
+# at each call site, and four inlined loops (each with the sliding terms, M̂, Ĉ, F̂) were most
+# of smc_law's and asmc_nn_law's compile time. Only the default loop, which vectorises, is
+# inlined. error_model="numpy" as the law's own (compile_law): x/0 is inf, not an exception.
+@njit(cache=True, error_model="numpy")
 def _lanes(p, lam, k, kd, eps, sw, coulomb, q, qd, rd, rv, ra, tau_out, diag):
     for lane in range(q.shape[1]):
         s1, s2, s3, m1, m2, m3 = sliding_terms(p, lam, 0, q, qd, lane, rd, rv, ra, False,
@@ -134,7 +138,7 @@ def _lanes_implicit_sign(p, lam, k, kd, h, q, qd, rd, rv, ra, tau_out, diag):
         diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy")
 def _lanes_implicit(p, lam, k, kd, eps, sw, h, coulomb, q, qd, rd, rv, ra, tau_out, diag):
     for lane in range(q.shape[1]):
         s1, s2, s3, m1, m2, m3 = sliding_terms(p, lam, 0, q, qd, lane, rd, rv, ra, False,
@@ -164,11 +168,8 @@ def smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, at, model, dt, tau_out, diag):
         else:
             _lanes_implicit(p, lam, k, kd, eps, sw, dt, coulomb, q, qd, rd, rv, ra, tau_out,
                             diag)
-    # the common case, ratio switch and no Coulomb friction, as a loop without calls (vectorised)
-    elif int(sw) == 1 and not coulomb:
-        _lanes(p, lam, k, kd, eps, 1.0, False, q, qd, rd, rv, ra, tau_out, diag)
     else:
-        _lanes(p, lam, k, kd, eps, sw, True, q, qd, rd, rv, ra, tau_out, diag)
+        _lanes(p, lam, k, kd, eps, sw, coulomb, q, qd, rd, rv, ra, tau_out, diag)
 
 
 @compile_law

@@ -159,8 +159,7 @@ def _plant(S, L, lane):
             S[b + 11 * L], S[b + 12 * L], S[b + 13 * L])
 
 
-@njit(cache=True, inline="always")
-def rk4_step(p, x1, x2, x3, v1, v2, v3, u1, u2, u3, h, coulomb):
+def _rk4_step(p, x1, x2, x3, v1, v2, v3, u1, u2, u3, h, coulomb):
     """One classical RK4 step of length h of the plant ``p`` (packed parameters, array or tuple)
     from (q, q̇) under the held input u; returns the new (q1, q2, q3, q̇1, q̇2, q̇3).
 
@@ -181,6 +180,13 @@ def rk4_step(p, x1, x2, x3, v1, v2, v3, u1, u2, u3, h, coulomb):
             v1 + h / 6.0 * (a1 + 2.0 * c1 + 2.0 * e1 + g1),
             v2 + h / 6.0 * (a2 + 2.0 * c2 + 2.0 * e2 + g2),
             v3 + h / 6.0 * (a3 + 2.0 * c3 + 2.0 * e3 + g3))
+
+
+#: the step inlined where it must be (the lane loop LLVM vectorises), and called elsewhere:
+#: numba types and lowers an inlined function again at every call site, and three inlined
+#: copies of the step (each with four of accel_s) were most of the engine's compile time
+rk4_step = njit(cache=True, inline="always")(_rk4_step)
+rk4_step_call = njit(cache=True)(_rk4_step)
 
 
 @njit(cache=True, inline="always")
@@ -209,7 +215,7 @@ def _accel_stops(p, x, v, u, stops, coulomb):
                    u[2] + end_stop_force(x[2], v[2], lo[2], hi[2], k[2], c[2]), coulomb)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rk4_step_stops(p, x1, x2, x3, v1, v2, v3, u1, u2, u3, h, coulomb, stops):
     """:func:`rk4_step` with the end stops' force (:func:`end_stop_force`), which depends on
     every joint's position, so all three are carried through the stages. ``stops``: the joint
@@ -264,12 +270,23 @@ def has_end_stops(S, L):
 
 
 @njit(cache=True, inline="always")
-def _rk4_lane(S, L, lane, h, coulomb):
+def _rk4_lane(S, L, lane, h):
+    # without Coulomb friction: inlined, so that the loop over the lanes vectorises
     X = ROW_X * L + lane
     U = ROW_U * L + lane
     (S[X], S[X + L], S[X + 2 * L], S[X + 3 * L], S[X + 4 * L], S[X + 5 * L]) = rk4_step(
         _plant(S, L, lane), S[X], S[X + L], S[X + 2 * L], S[X + 3 * L], S[X + 4 * L],
-        S[X + 5 * L], S[U], S[U + L], S[U + 2 * L], h, coulomb)
+        S[X + 5 * L], S[U], S[U + L], S[U + 2 * L], h, False)
+
+
+@njit(cache=True, inline="always")
+def _rk4_lane_coulomb(S, L, lane, h):
+    # with it: tanh branches on each joint's level, so nothing to vectorise; a call
+    X = ROW_X * L + lane
+    U = ROW_U * L + lane
+    (S[X], S[X + L], S[X + 2 * L], S[X + 3 * L], S[X + 4 * L], S[X + 5 * L]) = rk4_step_call(
+        _plant(S, L, lane), S[X], S[X + L], S[X + 2 * L], S[X + 3 * L], S[X + 4 * L],
+        S[X + 5 * L], S[U], S[U + L], S[U + 2 * L], h, True)
 
 
 @njit(cache=True, inline="always")
@@ -292,11 +309,11 @@ def rk4_lanes(S, L, h, n, coulomb, stops):
                 _rk4_lane_stops(S, L, lane, h, coulomb)
         elif coulomb:
             for lane in range(L):
-                _rk4_lane(S, L, lane, h, True)
+                _rk4_lane_coulomb(S, L, lane, h)
         else:
             # no calls, no branches: the loop LLVM vectorises across lanes
             for lane in range(L):
-                _rk4_lane(S, L, lane, h, False)
+                _rk4_lane(S, L, lane, h)
 
 
 @njit(cache=True, inline="always")
