@@ -246,3 +246,16 @@ def test_version() -> None:
 
     res = runner.invoke(app, ["--version"])
     assert res.exit_code == 0 and res.output.strip() == f"cyltrack {cyltrack.__version__}"
+
+
+def test_one_default_output_folder_for_the_commands_and_the_api() -> None:
+    """The Python functions that write files default to the folder the commands write into."""
+    import inspect
+
+    from cyltrack.cli.app import OUT
+    from cyltrack.sweep import benchmark, tuning
+
+    assert OUT == "cyltrack-out"
+    for fn, want in ((tuning.tune_study, OUT), (tuning.tune_seeds, OUT),
+                     (benchmark.benchmark, f"{OUT}/benchmark")):
+        assert inspect.signature(fn).parameters["out"].default == want, fn.__name__

@@ -723,7 +723,7 @@ def _record(trial: Any, ev: Evaluation, limits: Limits) -> bool:
 def tune_study(scenario: Any, controller: str, *, trials: int = 20, objective: str = "tip_rmse",
                mc: int = 8, vary: str | Mapping[str, Any] | VarySpec | None = None,
                seed: int = 0, replicate: int = 0, duration: float | None = None,
-               storage: str | None = None, out: str | Path = "out",
+               storage: str | None = None, out: str | Path = "cyltrack-out",
                study_name: str | None = None, constraints: Constraints | None = None,
                space: Mapping[str, Sequence[float]] | None = None,
                divergence_value: float = DIVERGENCE_VALUE, until: bool = False,
@@ -1033,7 +1033,7 @@ def paired(a: Evaluation, b: Evaluation, seed: int = 0) -> PairedRatio | None:
 
 def tune_seeds(scenario: Any, controller: str, *, seeds: int = 3, holdout: int = 32,
                trials: int = 20, seed: int = 0, storage: str | None = None,
-               out: str | Path = "out", **kwargs: Any) -> TuneResult:
+               out: str | Path = "cyltrack-out", **kwargs: Any) -> TuneResult:
     """``seeds`` independent studies (replicates 0 … seeds − 1, each given ``trials`` more
     trials), the best kept (:func:`choose`), then every replicate's result and the defaults
     evaluated on ``holdout`` held-out plants (0: none). Other keyword arguments as
