@@ -456,3 +456,16 @@ def test_cli_sweep_writes_outputs_and_rejects_bad_input(tmp_path: Path) -> None:
                               "tcp://999.1.1.1:1", "--out", str(tmp_path / "b")])
     assert bad.exit_code == 2 and "not a valid IPv4 address" in bad.output
     assert not (tmp_path / "b").exists()
+
+
+@pytest.mark.parametrize("duration", [5.0, 10.0, 15.0, 20.0, 25.0])
+def test_a_sweep_scores_the_window_a_run_scores(duration: float) -> None:
+    """physical/mismatch scores 10-20 s: a sweep's runs start their metrics where
+    Scenario.score_window starts a run of the same length (the window, or the whole run when
+    the run ends before the window does)."""
+    from types import SimpleNamespace
+
+    sc = ct.scenarios.get("physical/mismatch")
+    assert sc.metrics_window == (10.0, 20.0)
+    run_window = sc.score_window(SimpleNamespace(t=np.array([0.0, duration])))  # type: ignore[arg-type]
+    assert mcm.window_start(sc, duration) == (0.0 if run_window is None else run_window[0])

@@ -143,7 +143,8 @@ class Scenario:
         """The window :meth:`metrics` scores ``res`` over: ``metrics_window``, or None (the
         whole run) where it has none or the run ends before it does (shortened or diverged).
         The one definition of the score window; ``cyltrack.sweep`` gives the batch engine its
-        start (:func:`cyltrack.sweep.montecarlo.window_start`), which keeps no end."""
+        start by the same rule (:func:`cyltrack.sweep.montecarlo.window_start`; the batch
+        keeps no end: its runs end where the window does or later)."""
         win = self.metrics_window
         if win is not None and res.t[-1] < win[1] - 1e-9:
             return None

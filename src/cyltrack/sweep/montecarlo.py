@@ -266,9 +266,12 @@ def resolve_spec(sc: Any, vary: str | Mapping[str, Any] | VarySpec | None) -> Va
 
 
 def window_start(sc: Any, duration: float) -> float:
-    """Metrics from the scenario's window start if it lies inside the run, else from 0."""
+    """Where the batch engine starts a run's metrics: the scenario's score window's start, or 0
+    (the whole run) where it has none or a run of ``duration`` ends before the window does:
+    :meth:`cyltrack.scenarios.loader.Scenario.score_window`'s rule, so a sweep scores what
+    ``cyltrack run`` scores."""
     win = getattr(sc, "metrics_window", None)
-    return float(win[0]) if win is not None and win[0] < duration else 0.0
+    return float(win[0]) if win is not None and duration >= win[1] - 1e-9 else 0.0
 
 
 @dataclass
