@@ -17,9 +17,11 @@ the largest M̂_jj over the workspace being the worst case for k1 (k2 does not d
 
 ``compare``: every sliding law with each discretisation (and, for the SMC family, the switch
 ``sign`` or ``ratio``) on each scenario: median per-sample |Δτ|, total variation of τ per second,
-the RMSE at the samples and between them (benchmarks/chatter_table.py). The rule for the
-defaults: the lowest median |Δτ| on ``physical/sinusoid`` on every joint (the criterion the
-discretisation is for), ties broken by the RMSE there.
+the RMSE at the samples and between them (benchmarks/chatter_table.py); for the sliding-mode
+laws also the model torque's hold (``sample`` or ``midpoint``, :mod:`cyltrack.control.sliding`).
+The rule for the defaults: the lowest median |Δτ| on ``physical/sinusoid`` on every joint (the
+criterion the discretisation is for), ties (medians within 1 % on every joint) broken by the RMSE
+there.
 """
 
 from __future__ import annotations
@@ -35,19 +37,17 @@ from cyltrack import metrics, scenarios
 from cyltrack.control.sampled import inertia_range
 
 VARIANTS: list[tuple[str, dict[str, object]]] = [
-    ("smc", {"discretisation": "explicit", "switch": "ratio"}),
-    ("smc", {"discretisation": "implicit", "switch": "ratio"}),
-    ("smc", {"discretisation": "implicit", "switch": "sign"}),
-    ("asmc-nn", {"discretisation": "explicit", "switch": "ratio"}),
-    ("asmc-nn", {"discretisation": "implicit", "switch": "ratio"}),
-    ("asmc-nn", {"discretisation": "implicit", "switch": "sign"}),
-    ("asmc-gain", {"discretisation": "explicit", "switch": "ratio"}),
-    ("asmc-gain", {"discretisation": "implicit", "switch": "ratio"}),
-    ("asmc-gain", {"discretisation": "implicit", "switch": "sign"}),
-    ("stsmc", {"discretisation": "explicit"}),
-    ("stsmc", {"discretisation": "implicit"}),
-    ("fsmc", {"discretisation": "explicit"}),
-    ("fsmc", {"discretisation": "implicit"}),
+    (name, {"discretisation": disc, "switch": sw, "hold": hold})
+    for name in ("smc", "asmc-nn", "asmc-gain")
+    for disc, sw in (("explicit", "ratio"), ("implicit", "ratio"), ("implicit", "sign"))
+    for hold in ("sample", "midpoint")
+] + [
+] + [
+    ("stsmc", {"discretisation": disc, "hold": hold})
+    for disc in ("explicit", "implicit") for hold in ("sample", "midpoint")
+] + [
+    ("fsmc", {"discretisation": disc, "hold": hold})
+    for disc in ("explicit", "implicit") for hold in ("sample", "midpoint")
 ]
 
 

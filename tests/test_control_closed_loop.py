@@ -109,8 +109,10 @@ def increases(V: np.ndarray) -> np.ndarray:
 def test_smc_lyapunov_decreases_in_continuous_time() -> None:
     """Evaluated continuously (scipy DOP853, no zero-order hold), the corrected law makes
     V = ½ sᵀMs non-increasing to round-off at every one of 2001 samples over 1 s: the
-    Lyapunov argument of the docs' *Corrections*, §2, holds for the law as implemented."""
-    ctrl = make("smc", **EXPLICIT)
+    Lyapunov argument of the docs' *Corrections*, §2, holds for the law as implemented. (The
+    plain hold: the midpoint one extrapolates from the law's previous call, which here is the
+    integrator's previous stage, not a period ago.)"""
+    ctrl = make("smc", **EXPLICIT, hold="sample")
     gains, model = ctrl.gains.pack(), ARM.pack().copy()
     state = ctrl.initial_state(P, 1e-3).reshape(1, -1)  # one lane
     zero = np.zeros(3)
@@ -144,8 +146,8 @@ def test_smc_lyapunov_under_zero_order_hold(record_figure: Record) -> None:
     """
     floors = {}
     for dt in (1e-3, 1e-4):
-        res = simulate(ARM, make("smc", **EXPLICIT), PAPER_SETPOINT, 1.0, q0=np.zeros(3),
-                       dt_control=dt)
+        res = simulate(ARM, make("smc", **EXPLICIT, hold="sample"), PAPER_SETPOINT, 1.0,
+                       q0=np.zeros(3), dt_control=dt)
         assert not res.diverged
         V = lyapunov(res)
         bad = increases(V)
@@ -159,28 +161,51 @@ def test_smc_lyapunov_under_zero_order_hold(record_figure: Record) -> None:
     assert floors[1e-3] / floors[1e-4] > 100.0  # at least O(dt²)
 
 
+def test_smc_lyapunov_under_the_midpoint_hold() -> None:
+    """The same sampled loop with the model torque held at its midpoint extrapolation
+    (``hold="midpoint"``, the default): what made V rise above, the model torque's drift within
+    the hold, is cancelled to first order, and V does not rise above round-off at either period
+    (measured: no rise at dt = 1 ms nor 0.1 ms; V falls below 1e-10 V0 within the second)."""
+    for dt in (1e-3, 1e-4):
+        res = simulate(ARM, make("smc", **EXPLICIT, hold="midpoint"), PAPER_SETPOINT, 1.0,
+                       q0=np.zeros(3), dt_control=dt)
+        assert not res.diverged
+        V = lyapunov(res)
+        assert increases(V).size == 0
+        assert V[-1] < 1e-10 * V[0]
+
+
 def test_smc_lyapunov_substeps_do_not_remove_the_rise() -> None:
     """10 RK4 substeps per period move the first rise of V by at most 2 periods."""
-    base = simulate(ARM, make("smc", **EXPLICIT), PAPER_SETPOINT, 1.0, q0=np.zeros(3))
-    sub = simulate(ARM, make("smc", **EXPLICIT), PAPER_SETPOINT, 1.0, q0=np.zeros(3), substeps=10)
+    ctrl = make("smc", **EXPLICIT, hold="sample")  # the hold that makes V rise (above)
+    base = simulate(ARM, ctrl, PAPER_SETPOINT, 1.0, q0=np.zeros(3))
+    sub = simulate(ARM, ctrl, PAPER_SETPOINT, 1.0, q0=np.zeros(3), substeps=10)
     k0, k1 = int(increases(lyapunov(base))[0]), int(increases(lyapunov(sub))[0])
     assert abs(k0 - k1) <= 2
 
 
-def _prismatic_zoh_recursion(dt: float, n: int, a: float) -> np.ndarray:
+def _prismatic_zoh_recursion(dt: float, n: int, a: float, hold: str) -> np.ndarray:
     """s2 of joint 2 under the hold, by hand. With k = 0, an exact model and q̈_d = q̇_d = 0,
-    m_z q̈2 = τ2 − m_z g = m_z λ ė_k + K_D s_k over [t_k, t_k+1), so ë = −(λ ė_k + a s_k),
-    a = K_D/m_z, is constant in the period: e and ė advance as a double integrator."""
+    the model torque is τ_m,k = m_z λ ė_k + m_z g and the law commands τ_m,k + K_D s_k
+    (``sample``) or τ_m,k + ½(τ_m,k − τ_m,k−1) + K_D s_k (``midpoint``, from the second period)
+    over [t_k, t_k+1); so ë = −(λ ė_k [+ ½ λ (ė_k − ė_k−1)] + a s_k), a = K_D/m_z, is constant
+    in the period: e and ė advance as a double integrator."""
     e, ed = PAPER_TARGET[1], 0.0
     out = np.empty(n)
+    prev = None
     for k in range(n):
         out[k] = ed + LAM * e
         acc = -(LAM * ed + a * out[k])
+        if hold == "midpoint" and prev is not None:
+            acc -= 0.5 * LAM * (ed - prev)
+        prev = ed
         e, ed = e + dt * ed + 0.5 * dt * dt * acc, ed + dt * acc
     return out
 
 
-def test_smc_prismatic_joint_follows_the_sliding_dynamics(record_figure: Record) -> None:
+@pytest.mark.parametrize("hold", ["sample", "midpoint"])
+def test_smc_prismatic_joint_follows_the_sliding_dynamics(hold: str,
+                                                          record_figure: Record) -> None:
     """With k = 0 the closed loop is M ṡ + C s = −K_D s; joint 2 (constant mass, no Coriolis)
     gives s2(t) = s2(0) exp(−K_D t / (m2 + m3)). The simulated s2 equals the exact hold
     recursion to round-off, and the continuous solution to O(dt): the error halves with dt."""
@@ -189,15 +214,16 @@ def test_smc_prismatic_joint_follows_the_sliding_dynamics(record_figure: Record)
     errs = {}
     for dt in (1e-3, 5e-4):
         res = simulate(ARM, make("smc", k=(0.0, 0.0, 0.0), kd=(500.0, kd2, 700.0),
-                                 **EXPLICIT),
+                                 **EXPLICIT, hold=hold),
                        PAPER_SETPOINT, 1.0, q0=np.zeros(3), dt_control=dt)
         s2 = surface(res)[:, 1]
         t = res.t[:-1]
         s20 = LAM * PAPER_TARGET[1]
-        np.testing.assert_allclose(s2, _prismatic_zoh_recursion(dt, t.size, a),
+        np.testing.assert_allclose(s2, _prismatic_zoh_recursion(dt, t.size, a, hold),
                                    rtol=1e-10, atol=1e-12 * s20)
         errs[dt] = float(np.max(np.abs(s2 - s20 * np.exp(-a * t))) / s20)
-        record_figure(f"smc k=0: max |s2 - s2(0)exp(-at)|/s2(0) (dt={dt:g})", errs[dt])
+        record_figure(f"smc k=0, {hold} hold: max |s2 - s2(0)exp(-at)|/s2(0) (dt={dt:g})",
+                      errs[dt])
     assert errs[1e-3] < a * 1e-3                # O(dt) with a constant below a
     assert 1.8 < errs[1e-3] / errs[5e-4] < 2.2  # first order in dt
 

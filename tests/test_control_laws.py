@@ -443,13 +443,15 @@ def test_asmc_gain_clips_to_its_bounds() -> None:
     close(lo.state[0:3], [5.0, 6.0, 7.0], rtol=0, atol=0)
 
 
-def test_fsmc_torque_by_hand() -> None:
+@pytest.mark.parametrize("hold", ["sample", "midpoint"])
+def test_fsmc_torque_by_hand(hold: str) -> None:
     """τ = τ_m + K_D s + K u(s/φ_s, ṡ_f/φ_ṡ), u from :func:`cyltrack.control.fuzzy.infer`;
-    ṡ_f starts at 0 and then follows ṡ_f⁺ = ṡ_f + dt/(T_f + dt) · ((s − s_prev)/dt − ṡ_f)."""
+    ṡ_f starts at 0 and then follows ṡ_f⁺ = ṡ_f + dt/(T_f + dt) · ((s − s_prev)/dt − ṡ_f).
+    With the midpoint hold the second period's τ_m is τ_m,2 + ½(τ_m,2 − τ_m,1)."""
     k, phi_s, phi_sd, tf, dt = (np.array([100.0, 80.0, 60.0]), np.array([0.5, 1.0, 2.0]),
                                 np.array([5.0, 20.0, 50.0]), 0.002, 1e-3)
     step = Step(make("fsmc", lam=LAM, kd=KD, k=k, phi_s=phi_s, phi_sd=phi_sd, tf=tf,
-                     discretisation="explicit"), dt=dt)
+                     discretisation="explicit", hold=hold), dt=dt)
     tau, diag = step()
     tm, s = slotine_li_torque(NOMINAL.params, LAM)
     u = np.array([infer(s[j] / phi_s[j], 0.0) for j in range(3)])
@@ -462,7 +464,8 @@ def test_fsmc_torque_by_hand() -> None:
     sdf = dt / (tf + dt) * ((s2 - s) / dt)
     u2 = np.array([infer(s2[j] / phi_s[j], sdf[j] / phi_sd[j]) for j in range(3)])
     assert np.all(np.abs(sdf / phi_sd) > 0.05)  # the ṡ input matters in this case
-    close(tau2, tm2 + KD * s2 + k * u2)
+    held = tm2 + 0.5 * (tm2 - tm) if hold == "midpoint" else tm2
+    close(tau2, held + KD * s2 + k * u2)
     close([diag2["u1"], diag2["u2"], diag2["u3"]], u2)
 
 

@@ -268,31 +268,51 @@ def test_implicit_continuous_switches_solve_their_step(name: str,
 
 
 def test_implicit_smc_torque_by_hand() -> None:
-    """One call of smc with the implicit sign: τ = τ_m + K_D s⁺ + K σ with σ =
-    proj_[−1,1](M̂_jj s/(dt K)) and s⁺ = (s − dt K σ/M̂)/(1 + dt K_D/M̂), M̂ from the closed form;
-    joint 1 inside its band, joints 2, 3 outside."""
+    """Two calls of smc with the implicit sign: τ = τ_m + K_D s⁺ + K σ with σ =
+    proj_[−1,1](M̂_jj s/(dt K)) and s⁺ = (s − dt K σ/M̂)/(1 + dt K_D/M̂), M̂ from the closed form
+    (on the first call joint 1 inside its band, joints 2, 3 outside); on the second the
+    ``midpoint`` hold commands τ_m,2 + ½(τ_m,2 − τ_m,1) in place of τ_m,2."""
     q, qd = np.array([0.4, 0.3, 0.7]), np.array([0.5, -0.2, 0.3])
     q_d = np.array([0.4 + 1e-3, 0.35, 0.65])
     qd_d = np.array([0.5 + 0.005, 0.05, -0.2])
     lam, k = np.array([4.0, 6.0, 8.0]), np.array([30.0, 60.0, 45.0])
     kd = np.array([200.0, 900.0, 650.0])
-    ctrl = make("smc", lam=lam, k=k, kd=kd)
-    tau, diag = np.zeros((3, 1)), np.zeros((3, 1))
-    ctrl.law.py_func(0.0, DT, q.reshape(3, 1).copy(), qd.reshape(3, 1).copy(), q_d, qd_d,
-                     np.zeros(3), ctrl.gains.pack(), ARM.pack().copy(), np.zeros((1, 0)), tau,
-                     diag)
-    e, ed = q_d - q, qd_d - qd
-    s = ed + lam * e
-    M = np.array([m11(P, q[2]), P.m2 + P.m3, P.m3])
-    h = P.m3 * (q[2] - P.c3)
-    tau_m = M * lam * ed + np.array([h * (qd[2] * (qd_d[0] + lam[0] * e[0])
-                                          + qd[0] * (qd_d[2] + lam[2] * e[2])),
-                                     (P.m2 + P.m3) * P.g, -h * qd[0] * (qd_d[0] + lam[0] * e[0])])
-    sigma = np.clip(M * s / (DT * k), -1.0, 1.0)
-    s1 = (s - DT * k * sigma / M) / (1.0 + DT * kd / M)
-    assert abs(sigma[0]) < 1.0 and abs(s1[0]) < 1e-16 and np.all(np.abs(sigma[1:]) == 1.0)
-    np.testing.assert_allclose(tau[:, 0], tau_m + kd * s1 + k * sigma, rtol=1e-12)
-    np.testing.assert_allclose(diag[:, 0], s, rtol=1e-12)
+    def by_hand(q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(τ_m, u = K_D s⁺ + K σ, s) from the closed forms"""
+        e, ed = q_d - q, qd_d - qd
+        s = ed + lam * e
+        M = np.array([m11(P, q[2]), P.m2 + P.m3, P.m3])
+        h = P.m3 * (q[2] - P.c3)
+        tau_m = M * lam * ed + np.array([h * (qd[2] * (qd_d[0] + lam[0] * e[0])
+                                              + qd[0] * (qd_d[2] + lam[2] * e[2])),
+                                         (P.m2 + P.m3) * P.g,
+                                         -h * qd[0] * (qd_d[0] + lam[0] * e[0])])
+        sigma = np.clip(M * s / (DT * k), -1.0, 1.0)
+        s1 = (s - DT * k * sigma / M) / (1.0 + DT * kd / M)
+        if q is q_a:
+            assert abs(sigma[0]) < 1.0 and abs(s1[0]) < 1e-16
+            assert np.all(np.abs(sigma[1:]) == 1.0)
+        return tau_m, kd * s1 + k * sigma, s
+
+    q_a, qd_a = q, qd
+    q_b, qd_b = q + np.array([2e-3, -1e-3, 4e-3]), qd + np.array([0.3, 0.1, -0.2])
+    for hold in ("sample", "midpoint"):
+        ctrl = make("smc", lam=lam, k=k, kd=kd, hold=hold)
+        state = ctrl.initial_state(P, DT).reshape(1, -1).copy()
+        taus = []
+        for qq, vv in ((q_a, qd_a), (q_b, qd_b)):  # two periods: the second sees the first's τ_m
+            tau, diag = np.zeros((3, 1)), np.zeros((3, 1))
+            ctrl.law.py_func(0.0, DT, qq.reshape(3, 1).copy(), vv.reshape(3, 1).copy(), q_d,
+                             qd_d, np.zeros(3), ctrl.gains.pack(), ARM.pack().copy(), state,
+                             tau, diag)
+            taus.append((tau[:, 0].copy(), diag[:, 0].copy()))
+        (tm_a, u_a, s_a), (tm_b, u_b, s_b) = by_hand(q_a, qd_a), by_hand(q_b, qd_b)
+        # the first period is held as sampled by both holds (no earlier τ_m)
+        np.testing.assert_allclose(taus[0][0], tm_a + u_a, rtol=1e-12)
+        np.testing.assert_allclose(taus[0][1], s_a, rtol=1e-12)
+        held = tm_b + 0.5 * (tm_b - tm_a) if hold == "midpoint" else tm_b
+        np.testing.assert_allclose(taus[1][0], held + u_b, rtol=1e-12)
+        np.testing.assert_allclose(taus[1][1], s_b, rtol=1e-12)
 
 
 @pytest.mark.parametrize("compiled", [False, True])
@@ -342,38 +362,48 @@ def test_implicit_fuzzy_step_solves_its_equation(rng: np.random.Generator) -> No
 # a law with the implicit step converges on a closed form
 
 
-def _deadbeat_recursion(e0: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _deadbeat_recursion(e0: float, n: int, hold: str) -> tuple[np.ndarray, np.ndarray]:
     """(e_k, s_k) of joint 2 inside the band, by hand. The law is then u_k = m_z s_k/h (the
-    deadbeat of the implicit step; the super-twisting's v_{k+1} = m_z s_k/h too), so with an
-    exact model and a set-point m_z q̈2 = m_z λ ė_k + u_k, i.e. ë = −(λ ė_k + s_k/h), constant
+    deadbeat of the implicit step; the super-twisting's v_{k+1} = m_z s_k/h too) on top of the
+    model torque τ_m,k = m_z λ ė_k + m_z g, held as sampled (``sample``) or extrapolated to the
+    middle of the period, τ_m,k + ½(τ_m,k − τ_m,k−1) from the second period on (``midpoint``).
+    So with an exact model and a set-point ë = −(λ ė_k [+ ½ λ (ė_k − ė_k−1)] + s_k/h), constant
     over the period: e and ė advance as a double integrator (RK4 exact)."""
     e, ed = e0, 0.0
     es, ss = np.empty(n), np.empty(n)
+    prev = None
     for k in range(n):
         es[k], ss[k] = e, ed + LAM * e
         acc = -(LAM * ed + ss[k] / DT)
+        if hold == "midpoint" and prev is not None:
+            acc -= 0.5 * LAM * (ed - prev)
+        prev = ed
         e, ed = e + DT * ed + 0.5 * DT * DT * acc, ed + DT * acc
     return es, ss
 
 
-@pytest.mark.parametrize("name", ["smc", "stsmc", "asmc-gain"])
-def test_implicit_law_follows_the_deadbeat_closed_form(name: str) -> None:
+@pytest.mark.parametrize(("name", "hold"), [("smc", "sample"), ("smc", "midpoint"),
+                                            ("stsmc", "sample"), ("stsmc", "midpoint"),
+                                            ("asmc-gain", "sample"),
+                                            ("asmc-gain", "midpoint")])
+def test_implicit_law_follows_the_deadbeat_closed_form(name: str, hold: str) -> None:
     """Joint 2 started inside its band: the simulated e2, s2 equal the hand recursion to
-    round-off, and e2 decays by the closed-form dominant root of
-    z² − (1 − 3λh/2) z − λh/2 = 0 (the recursion's characteristic polynomial), z ≈ 1 − λh:
-    the sliding mode e ∝ e^{−λt}, reached without a limit cycle."""
+    round-off, and e2 decays without overshoot. Under the sample hold the decay is the
+    closed-form dominant root of z² − (1 − 3λh/2) z − λh/2 = 0 (the recursion's characteristic
+    polynomial), z ≈ 1 − λh: the sliding mode e ∝ e^{−λt}, reached without a limit cycle."""
     e0 = 1e-5  # s0 = 1e-4: inside the bands dt K/m_z = 1.4e-3 and μ dt k2 = 3.4e-4
     ref = Constant((0.0, 0.4, 0.6))
-    res = ct.simulate(ARM, make(name), ref, 0.3, q0=(0.0, 0.4 - e0, 0.6))
+    res = ct.simulate(ARM, make(name, hold=hold), ref, 0.3, q0=(0.0, 0.4 - e0, 0.6))
     n = res.t.size - 1
-    es, ss = _deadbeat_recursion(e0, n)
+    es, ss = _deadbeat_recursion(e0, n, hold)
     np.testing.assert_allclose(res.e[:n, 1], es, rtol=1e-9, atol=1e-20)
     # e = q_d − q of q ≈ 0.4 m carries ~4e-17 m of rounding, λ times that in s: the floor
     np.testing.assert_allclose(res.diag["s2"][:n], ss, rtol=1e-9, atol=1e-14)
-    lh = LAM * DT
-    z = 0.5 * ((1 - 1.5 * lh) + math.sqrt((1 - 1.5 * lh) ** 2 + 2 * lh))
-    ratio = res.e[n - 1, 1] / res.e[n - 2, 1]
-    assert ratio == pytest.approx(z, rel=1e-9)
+    if hold != "midpoint":
+        lh = LAM * DT
+        z = 0.5 * ((1 - 1.5 * lh) + math.sqrt((1 - 1.5 * lh) ** 2 + 2 * lh))
+        ratio = res.e[n - 1, 1] / res.e[n - 2, 1]
+        assert ratio == pytest.approx(z, rel=1e-9)
     assert np.all(np.diff(res.e[:n, 1]) < 0) and res.e[n - 1, 1] > 0  # no overshoot
     assert res.e[n - 1, 1] < 0.06 * e0
 
@@ -393,3 +423,29 @@ def test_the_branch_free_sign_step_gives_the_bits_of_the_general_one() -> None:
         want = implicit_feedback(s, 0.0, 0.01, k, kd, hm)
         assert (math.isnan(got) and math.isnan(want)) or got == want, (s, k, kd, got, want)
     assert math.isnan(implicit_sign_feedback(math.nan, 50.0, 500.0, hm))
+
+
+@pytest.mark.parametrize(("name", "sample_order"), [("smc", 2), ("asmc-gain", 2), ("stsmc", 2),
+                                                    ("fsmc", 1)])
+def test_the_midpoint_hold_takes_out_most_of_the_hold_error(name: str,
+                                                            sample_order: int) -> None:
+    """On the exact model, tracking the physical sinusoid from on it, scored over 3-5 s (the
+    start's e^{−λt} tail gone). Under the sample hold the deadbeat laws leave s ≈ τ̇_m h²/(2M̂) a
+    period (:mod:`cyltrack.control.sliding`), an error of second order in the period; the
+    implicit fuzzy step is not deadbeat (it keeps 1 − 0.10 of s a period on θ1 at 1 ms, a
+    fraction that grows as h falls), so there the drift accumulates, to first order. Under the
+    midpoint hold every law's error is of second order, and at least 3× smaller than the
+    sample hold's on every joint at both periods (measured, smc: 4.9× on each joint at 1 ms,
+    orders 4.0 and 4.05; fsmc: 50×, orders 1.1 against 2.0)."""
+    ref = Sinusoid(amplitude=(math.pi / 6, 0.15, 0.15), frequency=1.0, offset=(0.0, 0.375, 0.6))
+    rmse = {}
+    for hold in ("sample", "midpoint"):
+        for dt in (2e-3, 1e-3):
+            res = ct.simulate(ARM, make(name, hold=hold), ref, 5.0, dt_control=dt)
+            assert not res.diverged
+            rmse[hold, dt] = ct.metrics.rmse(res.t, res.e, window=(3.0, 5.0))
+    for hold, want in (("sample", sample_order), ("midpoint", 2)):
+        order = np.log2(rmse[hold, 2e-3] / rmse[hold, 1e-3])
+        assert np.all(np.abs(order - want) < 0.2), (hold, order)
+    for dt in (2e-3, 1e-3):
+        assert np.all(rmse["sample", dt] > 3.0 * rmse["midpoint", dt]), (dt, rmse)

@@ -28,7 +28,8 @@ gain     shape           unit         default (how chosen)
 lam      (3,)            1/s          (10, 10, 10): as SMC
 kd       (3,)            as SMC       (500, 1000, 700): as SMC
 eps      (3,)            as SMC       (0.01, 0.01, 0.01)
-switch   —               —            "sign", discretisation "implicit": as SMC
+switch   —               —            "sign", discretisation "implicit", hold "midpoint":
+                                      as SMC (the hold's memory after K̂ in the state)
 gamma    (3,)            torque/m     (2000, 20000, 20000): K̂ reaches ~100-1000 within
                                       a second on the mismatch case
 sigma    —               1/s          0.5
@@ -54,11 +55,14 @@ from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.sliding import (
     DISCRETISATIONS,
+    HOLDS,
     SWITCHES,
+    hold_lane,
     implicit_feedback,
     sliding_terms,
     switch,
 )
+from cyltrack.control.smc import hold_memory
 from cyltrack.model.dynamics import mass_diag_s
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
@@ -71,6 +75,7 @@ class AdaptiveGainSMCGains(Gains):
     eps: Triple = (0.01, 0.01, 0.01)
     switch: str = "sign"
     discretisation: str = "implicit"
+    hold: str = "midpoint"
     gamma: Triple = (2000.0, 20000.0, 20000.0)
     sigma: float = 0.5
     k0: Triple = (50.0, 50.0, 50.0)
@@ -79,7 +84,8 @@ class AdaptiveGainSMCGains(Gains):
     _positive: ClassVar[tuple[str, ...]] = ("lam", "eps")
     _nonnegative: ClassVar[tuple[str, ...]] = ("kd", "gamma", "sigma", "k0", "k_min", "k_max")
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {"switch": SWITCHES,
-                                                      "discretisation": DISCRETISATIONS}
+                                                      "discretisation": DISCRETISATIONS,
+                                                      "hold": HOLDS}
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -90,22 +96,27 @@ class AdaptiveGainSMCGains(Gains):
                                  f"{self.k0[j]}")
 
 
-(G_LAM, G_KD, G_EPS, G_SWITCH, G_DISCRETISATION, G_GAMMA, G_SIGMA, G_K_MIN,
- G_K_MAX) = AdaptiveGainSMCGains.offsets("lam", "kd", "eps", "switch", "discretisation", "gamma",
-                                         "sigma", "k_min", "k_max")
+(G_LAM, G_KD, G_EPS, G_SWITCH, G_DISCRETISATION, G_HOLD, G_GAMMA, G_SIGMA, G_K_MIN,
+ G_K_MAX) = AdaptiveGainSMCGains.offsets("lam", "kd", "eps", "switch", "discretisation", "hold",
+                                         "gamma", "sigma", "k_min", "k_max")
+#: where the state's blocks sit: the adapted gains K̂, then the hold's memory (smc.hold_memory)
+S_K, S_HOLD = 0, 3
 
 
 @compile_law
 def asmc_gain_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     implicit = int(gains[G_DISCRETISATION]) == 1
+    hold = int(gains[G_HOLD]) == 1
     for lane in range(q.shape[1]):
         s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, G_LAM, q, qd, lane, q_d, qd_d,
                                                qdd_d, False)
+        if hold:
+            m1, m2, m3 = hold_lane(state, S_HOLD, lane, m1, m2, m3)
         M1, M2, M3 = mass_diag_s(model, q[2, lane])
         for j in range(3):
             sj = s1 if j == 0 else (s2 if j == 1 else s3)
             mj = m1 if j == 0 else (m2 if j == 1 else m3)
-            K = state[lane, j]
+            K = state[lane, S_K + j]
             if implicit:
                 Mj = M1 if j == 0 else (M2 if j == 1 else M3)
                 tau_out[j, lane] = mj + implicit_feedback(sj, gains[G_SWITCH], gains[G_EPS + j],
@@ -118,7 +129,7 @@ def asmc_gain_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, 
             k = K + dt * (gains[G_GAMMA + j] * abs(sj) - gains[G_SIGMA] * K)
             lo = gains[G_K_MIN + j]
             hi = gains[G_K_MAX + j]
-            state[lane, j] = lo if k < lo else (hi if k > hi else k)
+            state[lane, S_K + j] = lo if k < lo else (hi if k > hi else k)
 
 
 class AdaptiveGainSMC(SwitchingController):
@@ -133,6 +144,5 @@ class AdaptiveGainSMC(SwitchingController):
     diag_names = ("s1", "s2", "s3", "K1", "K2", "K3")
 
     def initial_state(self, model: ArmParameters, dt: float) -> FloatArray:
-        st = np.zeros(3)
-        st[0:3] = self.gains.k0  # type: ignore[attr-defined]
-        return st
+        g: AdaptiveGainSMCGains = self.gains  # type: ignore[assignment]
+        return np.concatenate([np.asarray(g.k0, dtype=np.float64), hold_memory(g.hold)])

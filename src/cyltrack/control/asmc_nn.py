@@ -84,8 +84,10 @@ The SMC part K_D s + K sw(s) is that of :mod:`.smc`, with its ``switch`` and ``d
 =============  =====  ==================  ====================================================
 gain           shape  unit                default (how chosen)
 =============  =====  ==================  ====================================================
-lam … sw       —      as :mod:`.smc`      the same defaults as SMC, so the network is the only
-                                          difference between ``asmc-nn`` and ``smc``
+lam … hold     —      as :mod:`.smc`      the same defaults as SMC (``lam`` to ``hold``), so
+                                          the network is the only difference between
+                                          ``asmc-nn`` and ``smc``; the hold's memory follows
+                                          the network's blocks in the state
 gamma          (3,)   torque/(φ·s) per s  (2e5, 4e5, 2.8e5) = 0.4 K_D/dt: the network scan of
                                           ``python benchmarks/tune_defaults.py network`` (its
                                           docstring: the objective, four scenarios, the
@@ -151,8 +153,8 @@ from cyltrack.control.rbf import (
     rbf_centres,
     run_scales,
 )
-from cyltrack.control.sliding import DISCRETISATIONS, SWITCHES
-from cyltrack.control.smc import SMC_FIELDS, smc_lanes
+from cyltrack.control.sliding import DISCRETISATIONS, HOLDS, SWITCHES
+from cyltrack.control.smc import SMC_FIELDS, hold_memory, smc_lanes
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
 
@@ -170,6 +172,7 @@ class ASMCNNGains(Gains):
     eps: Triple = (0.01, 0.01, 0.01)
     switch: str = "sign"
     discretisation: str = "implicit"
+    hold: str = "midpoint"
     gamma: Triple = (2.0e5, 4.0e5, 2.8e5)
     n_centres: int = 50
     width: float = 3.0
@@ -193,7 +196,7 @@ class ASMCNNGains(Gains):
     _limits: ClassVar[dict[str, str]] = {"n_centres": "centres"}
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {"switch": SWITCHES, "robust": ROBUST,
                                                       "discretisation": DISCRETISATIONS,
-                                                      "normalise": NORMALISE,
+                                                      "hold": HOLDS, "normalise": NORMALISE,
                                                       "placement": PLACEMENT, "bias": BIAS}
 
 
@@ -213,7 +216,8 @@ def asmc_nn_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, di
     sc = network_scales(gains, G_SCALES)
     # the SMC part for every lane (the same code as smc, vectorised across lanes): τ_m + K_D s +
     # K sw(s) into tau_out, s into diag; then each lane's network on top
-    smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC, model, dt, tau_out, diag)
+    # (the hold's memory after the network's blocks, the row's last columns)
+    smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC, model, dt, state, tau_out, diag)
     sigma = gains[G_SIGMA] if rob == 1 else 0.0
     kappa = gains[G_KAPPA] if rob == 2 else 0.0
     network_lanes(state, lay, sc, q, qd, dt, triple(gains, G_GAMMA), sigma, kappa,
@@ -319,8 +323,9 @@ class ASMCNN(SwitchingController):
 
     def initial_state(self, model: ArmParameters, dt: float) -> FloatArray:
         g: ASMCNNGains = self.gains  # type: ignore[assignment]
-        return nn_state(g.n_centres, g.seed, centres=self.centres,  # type: ignore[attr-defined]
-                        bias=g.bias != "none")
+        net = nn_state(g.n_centres, g.seed, centres=self.centres,  # type: ignore[attr-defined]
+                       bias=g.bias != "none")
+        return np.concatenate([net, hold_memory(g.hold)])
 
     def describe(self) -> dict[str, Any]:
         out = super().describe()

@@ -54,7 +54,15 @@ discretisation  —      —             "implicit", by the rule of ``python
                                      RMSE over t ≥ 1 s (3.8e-5, 1.9e-5, 1.9e-5) against
                                      (2.5e-3, 9.9e-6, 5.0e-6). On physical/mismatch
                                      (RMSE over 10-20 s) (4.4e-3, 1.1e-2, 3.7e-3)
-                                     against (1.8e-3, 5.7e-3, 1.8e-3)
+                                     against (1.8e-3, 5.7e-3, 1.8e-3) (figures with
+                                     the sample hold)
+hold            —      —             "midpoint", as SMC (:mod:`.sliding`), by the same
+                                     rule: on physical/sinusoid medians within 1 %,
+                                     RMSE over t ≥ 1 s (1.1e-6, 4.5e-7, 5.7e-7)
+                                     against (3.8e-5, 1.9e-5, 1.9e-5) with ``sample``
+                                     (the implicit fuzzy step is not deadbeat, so the
+                                     hold's drift builds up in s); the memory follows
+                                     the started flag in the state
 ==============  =====  ============  ==================================================
 
 diag: s1-s3, u1-u3.
@@ -74,12 +82,15 @@ from cyltrack.control import sampled
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.fuzzy import FuzzyRuleBase, fuzzy_switch
-from cyltrack.control.sliding import DISCRETISATIONS, sliding_terms
+from cyltrack.control.sliding import DISCRETISATIONS, HOLDS, hold_lane, sliding_terms
 from cyltrack.model.dynamics import mass_diag_s
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
 
-_SCRATCH = 7  # s_prev (3), ṡ_f (3), started flag; then the packed rule base
+#: s_prev (3), ṡ_f (3), started flag, the hold's memory τ_m,k−1 (3, :func:`.sliding.hold_lane`);
+#: then the packed rule base
+S_HOLD = 7
+_SCRATCH = 10
 
 
 @dataclass(frozen=True)
@@ -91,13 +102,15 @@ class FSMCGains(Gains):
     phi_sd: Triple = (5.0, 5.0, 5.0)
     tf: float = 0.002
     discretisation: str = "implicit"
+    hold: str = "midpoint"
     _positive: ClassVar[tuple[str, ...]] = ("lam", "phi_s", "phi_sd")
     _nonnegative: ClassVar[tuple[str, ...]] = ("kd", "k", "tf")
-    _choices: ClassVar[dict[str, tuple[str, ...]]] = {"discretisation": DISCRETISATIONS}
+    _choices: ClassVar[dict[str, tuple[str, ...]]] = {"discretisation": DISCRETISATIONS,
+                                                      "hold": HOLDS}
 
 
-G_LAM, G_KD, G_K, G_PHI_S, G_PHI_SD, G_TF, G_DISCRETISATION = FSMCGains.offsets(
-    "lam", "kd", "k", "phi_s", "phi_sd", "tf", "discretisation")
+G_LAM, G_KD, G_K, G_PHI_S, G_PHI_SD, G_TF, G_DISCRETISATION, G_HOLD = FSMCGains.offsets(
+    "lam", "kd", "k", "phi_s", "phi_sd", "tf", "discretisation", "hold")
 
 
 @njit(cache=True, inline="always")
@@ -158,9 +171,12 @@ def implicit_fuzzy_step(s, a, b, inv_s, inv_d, rules):
 def fsmc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     a = dt / (gains[G_TF] + dt)
     implicit = int(gains[G_DISCRETISATION]) == 1
+    hold = int(gains[G_HOLD]) == 1
     for lane in range(q.shape[1]):
         s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, G_LAM, q, qd, lane, q_d, qd_d,
                                                qdd_d, False)
+        if hold:
+            m1, m2, m3 = hold_lane(state, S_HOLD, lane, m1, m2, m3)
         M1, M2, M3 = mass_diag_s(model, q[2, lane])
         st = state[lane]
         rules = st[_SCRATCH:]
@@ -198,7 +214,9 @@ class FSMC(Controller):
     diag_names = ("s1", "s2", "s3", "u1", "u2", "u3")
 
     def initial_state(self, model: ArmParameters, dt: float) -> FloatArray:
-        return np.concatenate([np.zeros(_SCRATCH), FuzzyRuleBase().pack()])
+        scratch = np.zeros(_SCRATCH)
+        scratch[S_HOLD:S_HOLD + 3] = np.nan  # no sample before the first (sliding.held)
+        return np.concatenate([scratch, FuzzyRuleBase().pack()])
 
     def sampled_data_check(self, nominal: ArmParameters, dt: float, *,
                            q_min: Sequence[float] | None = None,

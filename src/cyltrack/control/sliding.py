@@ -44,6 +44,24 @@ root of a r² + (aε + b − |s_k|) r − ε|s_k| = 0 for r = |s_{k+1}|, ``tanh`
 (f(r) = a r + b tanh(r/ε) − |s_k| is concave on r ≥ 0, so the iterates from r₀ = |s_k|/a reach
 the root from below after one step and increase monotonically to it).
 
+Hold (:data:`HOLDS`): the law's torque is held over the period (a zero-order hold) while the
+torque the model asks for, τ_m(t), moves with the state and the reference. Over one period the
+sliding dynamics then see the integral of τ_m(t) − τ_m,k, about τ̇_m h²/2, which the step above
+does not predict: the deadbeat step leaves |s| ≈ |τ̇_m| h²/(2M̂) at every sample, a tracking
+error of order h² (on ``physical/sinusoid``, 3.1e-6 rad RMS on θ1 after 1 s at h = 1 ms).
+``sample`` holds τ_m,k, as printed; ``midpoint`` holds τ_m,k + ½(τ_m,k − τ_m,k−1), the model
+torque extrapolated to the middle of the hold from the last two samples, whose integral over the
+period matches τ_m(t)'s to first order in h: the hold acts as a delay of h/2 (K. J. Åström & B.
+Wittenmark, *Computer-Controlled Systems*, 3rd ed., Prentice Hall 1997, ch. 8), and this takes
+the delay out of the model's part of the command; what is left stays of order h², 2-50× smaller
+there (1.1e-6 rad on θ1; ``tests/test_discrete.py`` checks the orders). It needs τ_m,k−1, three
+numbers of the law's state (NaN before the first period, which is held as ``sample``). The
+feedback part is not extrapolated: the implicit step already commands what lands s on its target
+at the end of the period. The extrapolation assumes one call a period, at the period the law is
+given: a law evaluated in continuous time (from an ODE solver's stages) wants ``sample``. τ_m
+depends on the measured q̇, so the difference passes measurement noise (scaled by ½ λ M̂ against
+the deadbeat feedback's M̂/h: a few per cent more variation of τ on ``physical/noise``).
+
 These are scalar, inlined functions: a control law runs every period inside the compiled loop,
 and temporary arrays or array views there cost more than the arithmetic.
 """
@@ -61,6 +79,8 @@ from cyltrack.model.params import P_SIZE
 SWITCHES = ("sign", "ratio", "sat", "tanh")
 #: how K_D s + K sw(s) is evaluated in the sampled loop (module docstring); packed as the index
 DISCRETISATIONS = ("explicit", "implicit")
+#: how the model torque τ_m is held over the period (module docstring); packed as the index
+HOLDS = ("sample", "midpoint")
 
 
 def switch_slope(switch_name: str, eps: float) -> float:
@@ -151,6 +171,22 @@ def implicit_sign_feedback(s, k, kd, h_over_m):
     s1 = 0.0 if inside else g * ((x - b) / a)
     sigma = s / b if inside else g
     return kd * s1 + k * sigma
+
+
+@njit(cache=True, inline="always")
+def held(m, prev):
+    """The model torque the ``midpoint`` hold commands, m + ½(m − prev), from this sample's τ_m
+    (``m``) and the last one's (``prev``); m itself when ``prev`` is NaN (the first period)."""
+    return m + 0.5 * (m - prev) if prev == prev else m
+
+
+@njit(cache=True, inline="always")
+def hold_lane(state, o_mem, lane, m1, m2, m3):
+    """The held model torques of lane ``lane`` (:func:`held`), the last sample's τ_m read from
+    ``state[lane, o_mem : o_mem + 3]`` and this sample's written there."""
+    p1, p2, p3 = state[lane, o_mem], state[lane, o_mem + 1], state[lane, o_mem + 2]
+    state[lane, o_mem], state[lane, o_mem + 1], state[lane, o_mem + 2] = m1, m2, m3
+    return held(m1, p1), held(m2, p2), held(m3, p3)
 
 
 @njit(cache=True, inline="always")

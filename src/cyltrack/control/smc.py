@@ -45,24 +45,29 @@ discretisation  —       —                        "implicit", against "explic
                                                  of ``python benchmarks/tune_discrete.py
                                                  compare`` (the lower median |Δτ| on
                                                  physical/sinusoid, then its RMSE). There,
-                                                 median |Δτ| per sample (0.049, 0.95, 0.54)
-                                                 against (55, 0.96, 0.54) explicit; RMSE
-                                                 over t ≥ 1 s (3.1e-6, 8.9e-7, 9.8e-7)
-                                                 against (1.5e-6, 6.5e-6, 4.8e-6) at the
-                                                 samples and (2.8e-6, 6.5e-6, 4.8e-6)
-                                                 between them (the explicit θ1 limit cycle
-                                                 hides its error between samples); implicit
-                                                 ``ratio`` (4.8e-6, 7.6e-6, 6.0e-6). The
-                                                 deadbeat step has about half the loop gain
-                                                 of the explicit law's limit cycle (M̂/dt
-                                                 against ≈ 2M̂/dt at its edge), so what the
-                                                 step does not predict (the model torque's
-                                                 drift within a period, Δ) is left about
-                                                 twice as large on θ1. With measurement
-                                                 noise (physical/noise) the deadbeat gain
-                                                 raises τ's variation on q2, q3 (66e3, 63e3
-                                                 N/s against 42e3, 37e3 explicit; implicit
-                                                 ``ratio`` 40e3, 34e3)
+                                                 with the midpoint hold, median |Δτ| per
+                                                 sample (0.049, 0.95, 0.55) against (56,
+                                                 0.96, 0.51) explicit; RMSE over t ≥ 1 s
+                                                 (1.1e-6, 3.9e-7, 5.0e-7) against (1.1e-6,
+                                                 4.0e-7, 5.0e-7) at the samples and (2.6e-6,
+                                                 3.9e-7, 5.0e-7) between them (the explicit
+                                                 θ1 limit cycle hides its error between
+                                                 samples); implicit ``ratio`` (1.1e-6,
+                                                 4.0e-7, 5.1e-7). With measurement noise
+                                                 (physical/noise) the deadbeat gain raises
+                                                 τ's variation on q2, q3 (70e3, 65e3 N/s
+                                                 against 45e3, 39e3 explicit; implicit
+                                                 ``ratio`` 43e3, 37e3)
+hold            —       —                        "midpoint" (the model torque extrapolated
+                                                 to the middle of the period, :mod:`.sliding`)
+                                                 against "sample", by the same rule: medians
+                                                 within 1 %, RMSE over t ≥ 1 s (1.1e-6,
+                                                 3.9e-7, 5.0e-7) against (3.1e-6, 8.9e-7,
+                                                 9.8e-7). On physical/noise τ's variation is
+                                                 1-6 % higher (32e3, 70e3, 65e3 against 32e3,
+                                                 66e3, 63e3 N/s), on physical/mismatch the
+                                                 RMSE within 1 %. Its memory is the state
+                                                 (:func:`hold_memory`)
 ==============  ======  =======================  =============================================
 
 diag: s1, s2, s3.
@@ -73,13 +78,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numpy as np
 from numba import njit
 
 from cyltrack.control.abi import compile_law, triple
 from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.sliding import (
     DISCRETISATIONS,
+    HOLDS,
     SWITCHES,
+    hold_lane,
     implicit_feedback,
     implicit_sign_feedback,
     shared_inputs,
@@ -87,6 +95,8 @@ from cyltrack.control.sliding import (
     switch,
 )
 from cyltrack.model.dynamics import has_coulomb, mass_diag_s
+from cyltrack.model.params import ArmParameters
+from cyltrack.validation import FloatArray
 
 
 @dataclass(frozen=True)
@@ -97,52 +107,63 @@ class SMCGains(Gains):
     eps: Triple = (0.01, 0.01, 0.01)
     switch: str = "sign"
     discretisation: str = "implicit"
+    hold: str = "midpoint"
     _positive: ClassVar[tuple[str, ...]] = ("lam", "eps")
     _nonnegative: ClassVar[tuple[str, ...]] = ("k", "kd")
     _choices: ClassVar[dict[str, tuple[str, ...]]] = {"switch": SWITCHES,
-                                                      "discretisation": DISCRETISATIONS}
+                                                      "discretisation": DISCRETISATIONS,
+                                                      "hold": HOLDS}
 
 
 #: the gains :func:`smc_lanes` reads; a law that runs it passes their offsets in its own gains,
 #: ``G_SMC = TheirGains.offsets(*SMC_FIELDS)``
-SMC_FIELDS = ("lam", "k", "kd", "eps", "switch", "discretisation")
+SMC_FIELDS = ("lam", "k", "kd", "eps", "switch", "discretisation", "hold")
 G_SMC = SMCGains.offsets(*SMC_FIELDS)
+
+
+#: the width of the hold's state block: three values padded to a cache line of doubles, so that
+#: a law's state rows that were whole cache lines (the network's) stay so (engine.aligned_rows)
+HOLD_WIDTH = 8
+
+
+def hold_memory(hold: str) -> FloatArray:
+    """The initial memory of the hold ``hold`` (a gains' ``hold``): for ``midpoint`` the block
+    :func:`smc_lanes` reads at its ``o_mem``, three NaN (no sample yet) and padding to
+    :data:`HOLD_WIDTH`; none for ``sample``."""
+    if hold != "midpoint":
+        return np.zeros(0)
+    out = np.zeros(HOLD_WIDTH)
+    out[:3] = np.nan
+    return out
 
 
 # The general loops are called, not inlined: numba types and lowers an inlined function again
 # at each call site, and four inlined loops (each with the sliding terms, M̂, Ĉ, F̂) were most
-# of smc_law's and asmc_nn_law's compile time. Only the default loop, which vectorises, is
-# inlined. error_model="numpy" as the law's own (compile_law): x/0 is inf, not an exception.
+# of smc_law's and asmc_nn_law's compile time. Only the default path's two loops, which
+# vectorise, are inlined. error_model="numpy" as the law's own (compile_law): x/0 is inf, not an
+# exception.
 @njit(cache=True, error_model="numpy")
-def _lanes(p, lam, k, kd, eps, sw, coulomb, q, qd, rd, rv, ra, tau_out, diag):
+def _lanes(p, lam, k, kd, eps, sw, coulomb, hold, state, o_mem, q, qd, rd, rv, ra, tau_out,
+           diag):
     for lane in range(q.shape[1]):
         s1, s2, s3, m1, m2, m3 = sliding_terms(p, lam, 0, q, qd, lane, rd, rv, ra, False,
                                                coulomb)
+        if hold:
+            m1, m2, m3 = hold_lane(state, o_mem, lane, m1, m2, m3)
         tau_out[0, lane] = m1 + kd[0] * s1 + k[0] * switch(s1, sw, eps[0])
         tau_out[1, lane] = m2 + kd[1] * s2 + k[1] * switch(s2, sw, eps[1])
         tau_out[2, lane] = m3 + kd[2] * s3 + k[2] * switch(s3, sw, eps[2])
         diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
 
 
-@njit(cache=True, inline="always")
-def _lanes_implicit_sign(p, lam, k, kd, h, q, qd, rd, rv, ra, tau_out, diag):
-    # the default (implicit sign, no Coulomb friction in the model) as a loop without calls or
-    # branches, which LLVM vectorises across lanes; the same bits as _lanes_implicit
-    for lane in range(q.shape[1]):
-        s1, s2, s3, m1, m2, m3 = sliding_terms(p, lam, 0, q, qd, lane, rd, rv, ra, False,
-                                               False)
-        M1, M2, M3 = mass_diag_s(p, q[2, lane])
-        tau_out[0, lane] = m1 + implicit_sign_feedback(s1, k[0], kd[0], h / M1)
-        tau_out[1, lane] = m2 + implicit_sign_feedback(s2, k[1], kd[1], h / M2)
-        tau_out[2, lane] = m3 + implicit_sign_feedback(s3, k[2], kd[2], h / M3)
-        diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
-
-
 @njit(cache=True, error_model="numpy")
-def _lanes_implicit(p, lam, k, kd, eps, sw, h, coulomb, q, qd, rd, rv, ra, tau_out, diag):
+def _lanes_implicit(p, lam, k, kd, eps, sw, h, coulomb, hold, state, o_mem, q, qd, rd, rv, ra,
+                    tau_out, diag):
     for lane in range(q.shape[1]):
         s1, s2, s3, m1, m2, m3 = sliding_terms(p, lam, 0, q, qd, lane, rd, rv, ra, False,
                                                coulomb)
+        if hold:
+            m1, m2, m3 = hold_lane(state, o_mem, lane, m1, m2, m3)
         M1, M2, M3 = mass_diag_s(p, q[2, lane])
         tau_out[0, lane] = m1 + implicit_feedback(s1, sw, eps[0], k[0], kd[0], h / M1)
         tau_out[1, lane] = m2 + implicit_feedback(s2, sw, eps[1], k[1], kd[1], h / M2)
@@ -151,30 +172,76 @@ def _lanes_implicit(p, lam, k, kd, eps, sw, h, coulomb, q, qd, rd, rv, ra, tau_o
 
 
 @njit(cache=True, inline="always")
-def smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, at, model, dt, tau_out, diag):
+def _model_lanes(p, lam, q, qd, rd, rv, ra, tau_out, diag):
+    # the default path (implicit sign, no Coulomb friction in the model) in passes whose loops
+    # have no calls or branches, which LLVM vectorises across lanes. The first: τ_m into
+    # tau_out, s into diag
+    for lane in range(q.shape[1]):
+        s1, s2, s3, m1, m2, m3 = sliding_terms(p, lam, 0, q, qd, lane, rd, rv, ra, False,
+                                               False)
+        tau_out[0, lane], tau_out[1, lane], tau_out[2, lane] = m1, m2, m3
+        diag[0, lane], diag[1, lane], diag[2, lane] = s1, s2, s3
+
+
+@njit(cache=True)
+def _hold_lanes(state, o_mem, tau_out):
+    # with the midpoint hold, the second: the held τ_m, lane by lane (the state's rows are
+    # lanes, so the loads and stores are strided; kept out of the vectorised passes, which they
+    # would stop vectorising)
+    for lane in range(tau_out.shape[1]):
+        tau_out[0, lane], tau_out[1, lane], tau_out[2, lane] = hold_lane(
+            state, o_mem, lane, tau_out[0, lane], tau_out[1, lane], tau_out[2, lane])
+
+
+@njit(cache=True, inline="always")
+def _feedback_lanes_implicit_sign(p, k, kd, h, q, tau_out, diag):
+    # the last: the implicit sign feedback added; τ_m (held) + u, as _lanes_implicit adds them,
+    # so the same bits (a double stored and loaded back is unchanged)
+    for lane in range(q.shape[1]):
+        M1, M2, M3 = mass_diag_s(p, q[2, lane])
+        tau_out[0, lane] = tau_out[0, lane] + implicit_sign_feedback(diag[0, lane], k[0], kd[0],
+                                                                     h / M1)
+        tau_out[1, lane] = tau_out[1, lane] + implicit_sign_feedback(diag[1, lane], k[1], kd[1],
+                                                                     h / M2)
+        tau_out[2, lane] = tau_out[2, lane] + implicit_sign_feedback(diag[2, lane], k[2], kd[2],
+                                                                     h / M3)
+
+
+@njit(cache=True, inline="always")
+def smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, at, model, dt, state, tau_out, diag):
     """The SMC law on every lane: τ into tau_out, s into diag[0:3]. ``at`` holds the offsets of
     :data:`SMC_FIELDS` in ``gains`` (the caller's ``G_SMC``); ``dt`` is the control period (the
-    implicit discretisation's h)."""
+    implicit discretisation's h). With the ``midpoint`` hold the state's last
+    :data:`HOLD_WIDTH` columns are its memory (:func:`hold_memory`, the last sample's τ_m in the
+    first three; :func:`~.sliding.hold_lane`)."""
     p, rd, rv, ra = shared_inputs(model, q_d, qd_d, qdd_d)
-    o_lam, o_k, o_kd, o_eps, o_switch, o_disc = at
+    # an offset computed at run time (not a literal), so that every law calling the loops below
+    # shares one compiled signature
+    o_mem = state.shape[1] - HOLD_WIDTH
+    o_lam, o_k, o_kd, o_eps, o_switch, o_disc, o_hold = at
     # values in registers before the loop (see shared_inputs)
     lam, k, kd, eps = (triple(gains, o_lam), triple(gains, o_k), triple(gains, o_kd),
                        triple(gains, o_eps))
     sw = gains[o_switch]
+    hold = int(gains[o_hold]) == 1
     coulomb = has_coulomb(p)
     if int(gains[o_disc]) == 1:
         if int(sw) == 0 and not coulomb:
-            _lanes_implicit_sign(p, lam, k, kd, dt, q, qd, rd, rv, ra, tau_out, diag)
+            _model_lanes(p, lam, q, qd, rd, rv, ra, tau_out, diag)
+            if hold:
+                _hold_lanes(state, o_mem, tau_out)
+            _feedback_lanes_implicit_sign(p, k, kd, dt, q, tau_out, diag)
         else:
-            _lanes_implicit(p, lam, k, kd, eps, sw, dt, coulomb, q, qd, rd, rv, ra, tau_out,
-                            diag)
+            _lanes_implicit(p, lam, k, kd, eps, sw, dt, coulomb, hold, state, o_mem, q, qd, rd,
+                            rv, ra, tau_out, diag)
     else:
-        _lanes(p, lam, k, kd, eps, sw, coulomb, q, qd, rd, rv, ra, tau_out, diag)
+        _lanes(p, lam, k, kd, eps, sw, coulomb, hold, state, o_mem, q, qd, rd, rv, ra, tau_out,
+               diag)
 
 
 @compile_law
 def smc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
-    smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC, model, dt, tau_out, diag)
+    smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC, model, dt, state, tau_out, diag)
 
 
 class SMC(SwitchingController):
@@ -185,3 +252,8 @@ class SMC(SwitchingController):
     law = staticmethod(smc_law)
     delta_form = "corrected"
     diag_names = ("s1", "s2", "s3")
+
+    def initial_state(self, model: ArmParameters, dt: float) -> FloatArray:
+        """The ``midpoint`` hold's memory, the last sample's τ_m: NaN (none yet); empty for
+        ``sample``."""
+        return hold_memory(self.gains.hold)  # type: ignore[attr-defined]

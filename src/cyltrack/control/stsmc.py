@@ -56,7 +56,12 @@ discretisation  —      —                 "implicit", by the rule of ``python
                                          explicit scheme tracks better on q2, q3, (2.2e-4,
                                          1.1e-6, 1.4e-6) against (8.4e-4, 3.3e-4, 2.0e-4),
                                          with τ varying (22e3, 12e3, 12e3) against (353,
-                                         1322, 947) per second
+                                         1322, 947) per second (figures with the sample hold)
+hold            —      —                 "midpoint", as SMC (:mod:`.sliding`), by the same
+                                         rule: on physical/sinusoid medians within 1 %, RMSE
+                                         over t ≥ 1 s (1.0e-6, 2.7e-7, 2.0e-7) against
+                                         (3.1e-6, 9.0e-7, 1.0e-6) with ``sample``; the
+                                         memory follows v in the state
 ==============  =====  ================  ======================================================
 
 diag: s1-s3, v1-v3.
@@ -75,7 +80,8 @@ from numba import njit
 from cyltrack.control import sampled
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.sliding import DISCRETISATIONS, sliding_terms
+from cyltrack.control.sliding import DISCRETISATIONS, HOLDS, hold_lane, sliding_terms
+from cyltrack.control.smc import hold_memory
 from cyltrack.model.dynamics import mass_diag_s
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
@@ -88,13 +94,17 @@ class STSMCGains(Gains):
     k1: Triple = (235.0, 966.0, 807.0)
     k2: Triple = (4620.0, 12540.0, 13420.0)
     discretisation: str = "implicit"
+    hold: str = "midpoint"
     _positive: ClassVar[tuple[str, ...]] = ("lam",)
     _nonnegative: ClassVar[tuple[str, ...]] = ("kd", "k1", "k2")
-    _choices: ClassVar[dict[str, tuple[str, ...]]] = {"discretisation": DISCRETISATIONS}
+    _choices: ClassVar[dict[str, tuple[str, ...]]] = {"discretisation": DISCRETISATIONS,
+                                                      "hold": HOLDS}
 
 
-G_LAM, G_KD, G_K1, G_K2, G_DISCRETISATION = STSMCGains.offsets("lam", "kd", "k1", "k2",
-                                                                "discretisation")
+G_LAM, G_KD, G_K1, G_K2, G_DISCRETISATION, G_HOLD = STSMCGains.offsets(
+    "lam", "kd", "k1", "k2", "discretisation", "hold")
+#: where the state's blocks sit: v (3), then the hold's memory (smc.hold_memory)
+S_V, S_HOLD = 0, 3
 
 
 @njit(cache=True, inline="always")
@@ -120,14 +130,17 @@ def implicit_twisting_step(s, v, h, mu, kd, k1, k2):
 @compile_law
 def stsmc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     implicit = int(gains[G_DISCRETISATION]) == 1
+    hold = int(gains[G_HOLD]) == 1
     for lane in range(q.shape[1]):
         s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, G_LAM, q, qd, lane, q_d, qd_d,
                                                qdd_d, False)
+        if hold:
+            m1, m2, m3 = hold_lane(state, S_HOLD, lane, m1, m2, m3)
         M1, M2, M3 = mass_diag_s(model, q[2, lane])
         for j in range(3):
             sj = s1 if j == 0 else (s2 if j == 1 else s3)
             mj = m1 if j == 0 else (m2 if j == 1 else m3)
-            v = state[lane, j]
+            v = state[lane, S_V + j]
             kd, k1, k2 = gains[G_KD + j], gains[G_K1 + j], gains[G_K2 + j]
             diag[j, lane] = sj
             diag[3 + j, lane] = v
@@ -136,11 +149,11 @@ def stsmc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag
                 s_next, sigma, v_next = implicit_twisting_step(sj, v, dt, dt / Mj, kd, k1, k2)
                 tau_out[j, lane] = (mj + kd * s_next + k1 * math.sqrt(abs(s_next)) * sigma
                                     + v_next)
-                state[lane, j] = v_next
+                state[lane, S_V + j] = v_next
             else:
                 sg = 1.0 if sj > 0.0 else (-1.0 if sj < 0.0 else 0.0)
                 tau_out[j, lane] = mj + kd * sj + k1 * math.sqrt(abs(sj)) * sg + v
-                state[lane, j] = v + dt * k2 * sg
+                state[lane, S_V + j] = v + dt * k2 * sg
 
 
 class STSMC(Controller):
@@ -153,7 +166,7 @@ class STSMC(Controller):
     diag_names = ("s1", "s2", "s3", "v1", "v2", "v3")
 
     def initial_state(self, model: ArmParameters, dt: float) -> FloatArray:
-        return np.zeros(3)
+        return np.concatenate([np.zeros(3), hold_memory(self.gains.hold)])  # type: ignore[attr-defined]
 
     def sampled_data_check(self, nominal: ArmParameters, dt: float, *,
                            q_min: Sequence[float] | None = None,
