@@ -42,11 +42,8 @@ VARIANTS: list[tuple[str, dict[str, object]]] = [
     for disc, sw in (("explicit", "ratio"), ("implicit", "ratio"), ("implicit", "sign"))
     for hold in ("sample", "midpoint")
 ] + [
-] + [
-    ("stsmc", {"discretisation": disc, "hold": hold})
-    for disc in ("explicit", "implicit") for hold in ("sample", "midpoint")
-] + [
-    ("fsmc", {"discretisation": disc, "hold": hold})
+    (name, {"discretisation": disc, "hold": hold})
+    for name in ("stsmc", "fsmc")
     for disc in ("explicit", "implicit") for hold in ("sample", "midpoint")
 ]
 

@@ -58,11 +58,11 @@ from cyltrack.control.sliding import (
     HOLDS,
     SWITCHES,
     hold_lane,
+    hold_memory,
     implicit_feedback,
     sliding_terms,
     switch,
 )
-from cyltrack.control.smc import hold_memory
 from cyltrack.model.dynamics import mass_diag_s
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
@@ -99,7 +99,8 @@ class AdaptiveGainSMCGains(Gains):
 (G_LAM, G_KD, G_EPS, G_SWITCH, G_DISCRETISATION, G_HOLD, G_GAMMA, G_SIGMA, G_K_MIN,
  G_K_MAX) = AdaptiveGainSMCGains.offsets("lam", "kd", "eps", "switch", "discretisation", "hold",
                                          "gamma", "sigma", "k_min", "k_max")
-#: where the state's blocks sit: the adapted gains K̂, then the hold's memory (smc.hold_memory)
+#: where the state's blocks sit: the adapted gains K̂, then the hold's memory
+#: (sliding.hold_memory)
 S_K, S_HOLD = 0, 3
 
 

@@ -153,8 +153,8 @@ from cyltrack.control.rbf import (
     rbf_centres,
     run_scales,
 )
-from cyltrack.control.sliding import DISCRETISATIONS, HOLDS, SWITCHES
-from cyltrack.control.smc import SMC_FIELDS, hold_memory, smc_lanes
+from cyltrack.control.sliding import DISCRETISATIONS, HOLDS, SWITCHES, hold_memory
+from cyltrack.control.smc import SMC_FIELDS, smc_lanes
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
 

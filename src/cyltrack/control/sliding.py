@@ -70,11 +70,13 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from cyltrack.control.abi import fixed_tuple
 from cyltrack.model.dynamics import coriolis_times_s, friction_s, gravity2_s, mass_diag_s
 from cyltrack.model.params import P_SIZE
+from cyltrack.validation import FloatArray
 
 SWITCHES = ("sign", "ratio", "sat", "tanh")
 #: how K_D s + K sw(s) is evaluated in the sampled loop (module docstring); packed as the index
@@ -187,6 +189,22 @@ def hold_lane(state, o_mem, lane, m1, m2, m3):
     p1, p2, p3 = state[lane, o_mem], state[lane, o_mem + 1], state[lane, o_mem + 2]
     state[lane, o_mem], state[lane, o_mem + 1], state[lane, o_mem + 2] = m1, m2, m3
     return held(m1, p1), held(m2, p2), held(m3, p3)
+
+
+#: the width of the hold's state block: three values padded to a cache line of doubles, so that
+#: a law's state rows that were whole cache lines (the network's) stay so (engine.aligned_rows)
+HOLD_WIDTH = 8
+
+
+def hold_memory(hold: str) -> FloatArray:
+    """The initial memory of the hold ``hold`` (a gains' ``hold``): for ``midpoint`` the state
+    block :func:`hold_lane` reads, three NaN (no sample yet) and padding to :data:`HOLD_WIDTH`;
+    none for ``sample``."""
+    if hold != "midpoint":
+        return np.zeros(0)
+    out = np.zeros(HOLD_WIDTH)
+    out[:3] = np.nan
+    return out
 
 
 @njit(cache=True, inline="always")

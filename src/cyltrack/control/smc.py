@@ -67,7 +67,7 @@ hold            —       —                        "midpoint" (the model torqu
                                                  1-6 % higher (32e3, 70e3, 65e3 against 32e3,
                                                  66e3, 63e3 N/s), on physical/mismatch the
                                                  RMSE within 1 %. Its memory is the state
-                                                 (:func:`hold_memory`)
+                                                 (:func:`~.sliding.hold_memory`)
 ==============  ======  =======================  =============================================
 
 diag: s1, s2, s3.
@@ -78,16 +78,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-import numpy as np
 from numba import njit
 
 from cyltrack.control.abi import compile_law, triple
 from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.sliding import (
     DISCRETISATIONS,
+    HOLD_WIDTH,
     HOLDS,
     SWITCHES,
     hold_lane,
+    hold_memory,
     implicit_feedback,
     implicit_sign_feedback,
     shared_inputs,
@@ -119,22 +120,6 @@ class SMCGains(Gains):
 #: ``G_SMC = TheirGains.offsets(*SMC_FIELDS)``
 SMC_FIELDS = ("lam", "k", "kd", "eps", "switch", "discretisation", "hold")
 G_SMC = SMCGains.offsets(*SMC_FIELDS)
-
-
-#: the width of the hold's state block: three values padded to a cache line of doubles, so that
-#: a law's state rows that were whole cache lines (the network's) stay so (engine.aligned_rows)
-HOLD_WIDTH = 8
-
-
-def hold_memory(hold: str) -> FloatArray:
-    """The initial memory of the hold ``hold`` (a gains' ``hold``): for ``midpoint`` the block
-    :func:`smc_lanes` reads at its ``o_mem``, three NaN (no sample yet) and padding to
-    :data:`HOLD_WIDTH`; none for ``sample``."""
-    if hold != "midpoint":
-        return np.zeros(0)
-    out = np.zeros(HOLD_WIDTH)
-    out[:3] = np.nan
-    return out
 
 
 # The general loops are called, not inlined: numba types and lowers an inlined function again
@@ -212,8 +197,8 @@ def smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, at, model, dt, state, tau_out, dia
     """The SMC law on every lane: τ into tau_out, s into diag[0:3]. ``at`` holds the offsets of
     :data:`SMC_FIELDS` in ``gains`` (the caller's ``G_SMC``); ``dt`` is the control period (the
     implicit discretisation's h). With the ``midpoint`` hold the state's last
-    :data:`HOLD_WIDTH` columns are its memory (:func:`hold_memory`, the last sample's τ_m in the
-    first three; :func:`~.sliding.hold_lane`)."""
+    :data:`~.sliding.HOLD_WIDTH` columns are its memory (:func:`~.sliding.hold_memory`, the last
+    sample's τ_m in the first three; :func:`~.sliding.hold_lane`)."""
     p, rd, rv, ra = shared_inputs(model, q_d, qd_d, qdd_d)
     # an offset computed at run time (not a literal), so that every law calling the loops below
     # shares one compiled signature

@@ -80,8 +80,13 @@ from numba import njit
 from cyltrack.control import sampled
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.sliding import DISCRETISATIONS, HOLDS, hold_lane, sliding_terms
-from cyltrack.control.smc import hold_memory
+from cyltrack.control.sliding import (
+    DISCRETISATIONS,
+    HOLDS,
+    hold_lane,
+    hold_memory,
+    sliding_terms,
+)
 from cyltrack.model.dynamics import mass_diag_s
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
@@ -103,7 +108,7 @@ class STSMCGains(Gains):
 
 G_LAM, G_KD, G_K1, G_K2, G_DISCRETISATION, G_HOLD = STSMCGains.offsets(
     "lam", "kd", "k1", "k2", "discretisation", "hold")
-#: where the state's blocks sit: v (3), then the hold's memory (smc.hold_memory)
+#: where the state's blocks sit: v (3), then the hold's memory (sliding.hold_memory)
 S_V, S_HOLD = 0, 3
 
 
