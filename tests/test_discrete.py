@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -427,16 +428,17 @@ def test_the_branch_free_sign_step_gives_the_bits_of_the_general_one() -> None:
 
 @pytest.mark.parametrize(("name", "sample_order"), [("smc", 2), ("asmc-gain", 2), ("stsmc", 2),
                                                     ("fsmc", 1)])
-def test_the_midpoint_hold_takes_out_most_of_the_hold_error(name: str,
-                                                            sample_order: int) -> None:
+def test_the_midpoint_hold_takes_out_most_of_the_hold_error(
+        name: str, sample_order: int, record_figure: Callable[[str, float], None]) -> None:
     """On the exact model, tracking the physical sinusoid from on it, scored over 3-5 s (the
     start's e^{−λt} tail gone). Under the sample hold the deadbeat laws leave s ≈ τ̇_m h²/(2M̂) a
     period (:mod:`cyltrack.control.sliding`), an error of second order in the period; the
     implicit fuzzy step is not deadbeat (it keeps 1 − 0.10 of s a period on θ1 at 1 ms, a
     fraction that grows as h falls), so there the drift accumulates, to first order. Under the
     midpoint hold every law's error is of second order, and at least 3× smaller than the
-    sample hold's on every joint at both periods (measured, smc: 4.9× on each joint at 1 ms,
-    orders 4.0 and 4.05; fsmc: 50×, orders 1.1 against 2.0)."""
+    sample hold's on every joint at both periods (measured, and printed by the suite: smc 4.9×
+    on each joint at 1 ms, orders 2.00 and 2.02; fsmc 50-84×, orders 1.08-1.10 against
+    2.02-2.03)."""
     ref = Sinusoid(amplitude=(math.pi / 6, 0.15, 0.15), frequency=1.0, offset=(0.0, 0.375, 0.6))
     rmse = {}
     for hold in ("sample", "midpoint"):
@@ -446,6 +448,13 @@ def test_the_midpoint_hold_takes_out_most_of_the_hold_error(name: str,
             rmse[hold, dt] = ct.metrics.rmse(res.t, res.e, window=(3.0, 5.0))
     for hold, want in (("sample", sample_order), ("midpoint", 2)):
         order = np.log2(rmse[hold, 2e-3] / rmse[hold, 1e-3])
+        for j in range(3):
+            record_figure(f"{name}, {hold} hold: order from 2 to 1 ms, joint {j + 1}",
+                          float(order[j]))
         assert np.all(np.abs(order - want) < 0.2), (hold, order)
     for dt in (2e-3, 1e-3):
-        assert np.all(rmse["sample", dt] > 3.0 * rmse["midpoint", dt]), (dt, rmse)
+        ratio = rmse["sample", dt] / rmse["midpoint", dt]
+        for j in range(3):
+            record_figure(f"{name}: RMSE sample / midpoint hold at dt={dt:g}, joint {j + 1}",
+                          float(ratio[j]))
+        assert np.all(ratio > 3.0), (dt, rmse)
