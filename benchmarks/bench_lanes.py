@@ -63,7 +63,7 @@ def runner(L: int, law: str, substeps: int, metrics: bool) -> Callable[[], None]
     rec = (np.zeros((0, n1, 3)),) * 4
     rec_diag = np.zeros((0, n1, nd))
     eng = group_engine(L)
-    fn, gains, p_model = ctrl.law, ctrl.gains.pack(), arm.pack().copy()
+    fn, gains, p_model = ctrl.law, ctrl.law_gains(), arm.pack().copy()
 
     def run() -> None:
         state = aligned_rows(L, state0.shape[0])  # as a batch allocates it

@@ -71,7 +71,7 @@ def _libm_pass(y, out, reps):  # type: ignore[no-untyped-def]
 def per_lane_ns(ctrl: ct.control.Controller, lanes: int, periods: int) -> float:
     arm = ct.CylindricalArm()
     state0 = np.ascontiguousarray(ctrl.initial_state(arm.params, 1e-3), dtype=np.float64)
-    args = (ctrl.gains.pack(), arm.pack().copy(), state0)
+    args = (ctrl.law_gains(), arm.pack().copy(), state0)
     _calls(ctrl.law, lanes, 10, *args)
     n = max(1, periods // lanes)
     best = math.inf

@@ -1,14 +1,17 @@
 """The RBF network's two passes per lane: what the layout and code-generation choices buy.
 
 Run: ``python benchmarks/bench_network.py [--repeat 30]``. Times ``features_k`` + ``adapt_k``
-(``cyltrack.control.rbf``) per lane and period over 32 lanes, the default network (50 centres),
-in three comparisons, each pair interleaved in one process and the best of ``--repeat`` kept
-(this machine's load swings ±20 % between runs; interleaving makes both sides see the same):
+(``cyltrack.control.rbf``) per lane and period over the package's lanes a group
+(``cyltrack.sim.engine.LANES``), the default network (50 centres), in four comparisons, each
+pair interleaved in one process and the best of ``--repeat`` kept (this machine's load swings
+±20 % between runs; interleaving makes both sides see the same):
 
 - the state on a cache line (``cyltrack.sim.engine.aligned_rows``, what the engine allocates)
   against the same state 32 bytes off, where half of numpy's and numba's allocations land;
 - ``padded(50)`` stored centres (64 with AVX-512, ``PAD`` = 32, the vectoriser's 4 × 8 per
   iteration; 52 without, ``PAD`` = 4) against 56 (a multiple of 8), both on a cache line;
+- the centres stored once for the group (as the package does, after the gains) against a copy
+  per lane (as the lane's state held them before), both on a cache line;
 - the feature pass as shipped (marked for 512-bit vectors) against the same loop written here
   without the mark (LLVM's default width for this CPU), both on a cache line.
 
@@ -34,6 +37,8 @@ from cyltrack.control.rbf import (
     N_IN,
     adapt_k,
     features_k,
+    network_layout,
+    nn_constants,
     nn_state,
     padded,
     rbf_centres,
@@ -57,44 +62,51 @@ features_unmarked = njit(fastmath=_FAST)(types.FunctionType(
 
 def _runner(features: Callable[..., None]) -> Callable[..., None]:
     @njit
-    def run(state, periods, n):  # type: ignore[no-untyped-def]
+    def run(state, cst, periods, n):  # type: ignore[no-untyped-def]
+        # cst: one row of constants (the centres) shared by the lanes, or one row per lane
         for p in range(periods):
             for lane in range(state.shape[0]):
                 x = (_X[0], _X[1], _X[2], _X[3], _X[4], _X[5], 0.1 * math.sin(1e-3 * p + lane),
                      _X[7], _X[8])
-                features(state, lane, n, 0.05, x)
+                features(state, lane, n, cst[lane if cst.shape[0] > 1 else 0], 0, 0.05, x)
                 adapt_k(state, lane, n, (0.999, 0.999, 0.999), (1e-3, 1e-3, 1e-3))
 
     return run  # type: ignore[no-any-return]
 
 
-def lane_state(m: int, offset_bytes: int) -> tuple[np.ndarray, int]:
-    """LANES copies of the default network stored with m centres (m a multiple of 8, ≥ 50),
-    starting ``offset_bytes`` past a cache line; returns (state, m)."""
-    one = nn_state(N_CENTRES, 0)
-    if m != padded(N_CENTRES):  # the same layout as nn_state, with m stored centres
-        one = np.zeros(14 * m)
+def lane_state(m: int, offset_bytes: int, per_lane: bool = False
+               ) -> tuple[np.ndarray, np.ndarray, int]:
+    """LANES rows of the default network's state stored with m centres (m a multiple of 4,
+    ≥ 50), starting ``offset_bytes`` past a cache line, and its constants (the centres): one
+    row the lanes share, as the package stores them, or with ``per_lane`` a copy per lane, as
+    it did before; returns (state, constants, m)."""
+    if m == padded(N_CENTRES):
+        one, cst = nn_state(N_CENTRES), nn_constants(N_CENTRES, 0)
+    else:  # the same layout as nn_state and nn_constants, with m stored centres
+        one = np.zeros(network_layout(m).size)
         c = np.full((N_IN, m), FAR)
         c[:, :N_CENTRES] = rbf_centres(N_CENTRES, 0).T
-        one[3 * m:12 * m] = c.ravel()
-        one[12 * m:13 * m] = np.sum(c * c, axis=0)
+        cst = np.concatenate([c.ravel(), np.sum(c * c, axis=0)])
     k = offset_bytes // 8
     buf = aligned_rows(1, LANES * one.shape[0] + k)
     state = buf[0, k:].reshape(LANES, one.shape[0])
     state[...] = one
     assert state.ctypes.data % CACHE_LINE == offset_bytes
-    return state, m
+    rows = aligned_rows(LANES if per_lane else 1, cst.shape[0])
+    rows[...] = cst
+    return state, rows, m
 
 
-def compare(label: str, cases: dict[str, tuple[Callable[..., None], np.ndarray, int]],
+def compare(label: str,
+            cases: dict[str, tuple[Callable[..., None], np.ndarray, np.ndarray, int]],
             repeat: int, periods: int = 200) -> None:
-    for run, st, m in cases.values():
-        run(st, 5, m)
+    for run, st, cst, m in cases.values():
+        run(st, cst, 5, m)
     best = dict.fromkeys(cases, math.inf)
     for _ in range(repeat):
-        for name, (run, st, m) in cases.items():
+        for name, (run, st, cst, m) in cases.items():
             t0 = time.thread_time()
-            run(st, periods, m)
+            run(st, cst, periods, m)
             best[name] = min(best[name], time.thread_time() - t0)
     print(label)
     for name, b in best.items():
@@ -113,6 +125,9 @@ def main() -> None:
     compare("stored centre count (on a cache line)",
             {f"{m} (PAD = {rbf.PAD})": (shipped, *lane_state(m, 0)),
              "56 (a multiple of 8)": (shipped, *lane_state(56, 0))}, a.repeat)
+    compare(f"the centres ({m} stored, on a cache line)",
+            {"one copy the lanes share (shipped)": (shipped, *lane_state(m, 0)),
+             "a copy per lane": (shipped, *lane_state(m, 0, per_lane=True))}, a.repeat)
     compare(f"vector width of the feature pass ({m} stored centres, on a cache line)",
             {"marked for 512 bits (shipped)": (shipped, *lane_state(m, 0)),
              "unmarked (LLVM's default)": (unmarked, *lane_state(m, 0))}, a.repeat)

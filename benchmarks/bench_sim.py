@@ -116,7 +116,7 @@ def plain_batch(plants: list[ct.CylindricalArm], ctrl: ct.control.Controller,
     out = np.empty((len(plants), len(BATCH_METRICS), 3))
     state0 = np.ascontiguousarray(ctrl.initial_state(arm.params, DT), dtype=np.float64)
     plain_prange(ctrl.law, np.stack([p.pack() for p in plants]), arm.pack().copy(),
-                 ctrl.gains.pack(), state0, prep.dt, prep.substeps,
+                 ctrl.law_gains(), state0, prep.dt, prep.substeps,
                  (prep.Qd, prep.Qdd, prep.Qddd), prep.D[None],
                  prep.limits_for_many(plants, arm), prep.delay, prep.q0,
                  prep.qd0, len(ctrl.diag_names), out)
@@ -140,7 +140,7 @@ def old_loop(arm: ct.CylindricalArm, ctrl: ct.control.Controller, prep) -> np.nd
     state = aligned_rows(1, state0.shape[0])
     state[0] = state0
     none = np.zeros((0, 3))
-    rollout_core(ctrl.law, arm.pack().copy(), arm.pack().copy(), ctrl.gains.pack(), state,
+    rollout_core(ctrl.law, arm.pack().copy(), arm.pack().copy(), ctrl.law_gains(), state,
                  prep.dt, prep.substeps, prep.Qd, prep.Qdd, prep.Qddd, prep.D, none, none,
                  prep.tau_limit, prep.delay, prep.q0, prep.qd0, old_bounds(prep.bounds), *outs,
                  diag,

@@ -113,7 +113,7 @@ def test_smc_lyapunov_decreases_in_continuous_time() -> None:
     plain hold: the midpoint one extrapolates from the law's previous call, which here is the
     integrator's previous stage, not a period ago.)"""
     ctrl = make("smc", **EXPLICIT, hold="sample")
-    gains, model = ctrl.gains.pack(), ARM.pack().copy()
+    gains, model = ctrl.law_gains(), ARM.pack().copy()
     state = ctrl.initial_state(P, 1e-3).reshape(1, -1)  # one lane
     zero = np.zeros(3)
     tau, diag = np.zeros((3, 1)), np.zeros((3, 1))

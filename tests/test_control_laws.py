@@ -109,7 +109,7 @@ class Step:
                  compiled: bool = False) -> None:
         self.ctrl = ctrl
         self.fn = ctrl.law if compiled else ctrl.law.py_func
-        self.gains = ctrl.gains.pack()
+        self.gains = ctrl.law_gains()
         self.model = arm.pack().copy()
         self.state = np.ascontiguousarray(ctrl.initial_state(arm.params, dt), dtype=np.float64)
         self.dt = dt
@@ -215,7 +215,7 @@ def features_by_hand(step: Step, s: np.ndarray) -> np.ndarray:
     φ_0 if there is one: 1 ("constant") or exp(−‖s/s_s‖² / (2 b²)) ("surface")."""
     g = step.ctrl.gains
     n = int(g.n_centres)  # type: ignore[attr-defined]
-    c = centres_view(step.state, n, has_bias(step.ctrl)).T  # coordinate-major in the state
+    c = centres_view(step.ctrl.constants(), n, has_bias(step.ctrl)).T  # coordinate-major
     x = np.concatenate([(Q - np.asarray(g.q_c)) / np.asarray(g.q_s),  # type: ignore[attr-defined]
                         QD / np.asarray(g.qd_s), s / np.asarray(g.s_s)])  # type: ignore
     phi = np.exp(-np.sum((x - c) ** 2, axis=1) / (2.0 * g.width**2))  # type: ignore
@@ -232,7 +232,7 @@ def test_rbf_centres_are_a_latin_hypercube_on_the_box(rng: np.random.Generator) 
     (the Latin-hypercube property the docstring states)."""
     step, _ = nn_setup("asmc-nn", rng, **NN_GAINS)
     n = 40
-    c = centres_view(step.state, n, bias=True).T  # coordinate-major in the state
+    c = centres_view(step.ctrl.constants(), n, bias=True).T  # coordinate-major
     assert np.all(c >= -1.5) and np.all(c <= 1.5)
     strata = np.floor((c + 1.5) / 3.0 * n).astype(int)
     for k in range(9):

@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 
 import cyltrack.control as control
+from cyltrack import CylindricalArm
 from cyltrack.control import REGISTRY, make
 from cyltrack.control.abi import LAW_SIGNATURE
 from cyltrack.control.base import Gains
@@ -93,8 +94,9 @@ def test_unknown_field_offset_is_rejected_by_name() -> None:
 
 def test_module_offsets_are_those_of_their_dataclass() -> None:
     """(a) Every ``G_<FIELD>`` of a law module is that field's offset in the module's own gains
-    dataclass, every ``G_<GROUP>`` the offsets of ``<GROUP>_FIELDS`` there; modules without a
-    gains dataclass define no offsets (they take them from their caller)."""
+    dataclass, every ``G_<GROUP>`` the offsets of ``<GROUP>_FIELDS`` there, ``G_CONSTANTS`` the
+    packed gains' length (where ``Controller.constants()`` start in ``law_gains()``); modules
+    without a gains dataclass define no offsets (they take them from their caller)."""
     law_gains = _law_gains()
     groups = _field_groups()
     wrong = []
@@ -104,9 +106,12 @@ def test_module_offsets_are_those_of_their_dataclass() -> None:
             wrong += [f"{mod_name}.{k}: a module with no gains dataclass" for k in consts]
             continue
         gtype = law_gains[mod_name]
-        layout, _ = _layout(gtype)
+        layout, size = _layout(gtype)
         for k, v in consts.items():
-            if isinstance(v, int) and not isinstance(v, bool):
+            if k == "G_CONSTANTS":  # where the controller's constants follow the packed gains
+                if v != size:
+                    wrong.append(f"{mod_name}.{k} = {v}, the packed gains end at {size}")
+            elif isinstance(v, int) and not isinstance(v, bool):
                 field = k[2:].lower()
                 if field not in layout:
                     wrong.append(f"{mod_name}.{k}: {gtype.__name__} has no field {field!r}")
@@ -242,13 +247,14 @@ class Reads(np.ndarray):
                 self.seen.add(int(i))
         return np.ndarray.__getitem__(np.asarray(self), idx)
 
-out = {}
+out, sizes = {}, {}
 arm = ct.CylindricalArm(coulomb=(0.5, 1.0, 1.0))
 for name, cls in REGISTRY.items():
     for extra in ({}, {"switch": "sign"} if "switch" in cls.gains_type().as_dict() else {},
                   {"robust": "projection", "w_max": 1e-9} if name == "asmc-nn" else {}):
         ctrl = cls(**extra)
-        g = ctrl.gains.pack().view(Reads)
+        g = ctrl.law_gains().view(Reads)
+        sizes[name] = int(g.shape[0])
         g.seen = set()
         lanes = 2
         q = np.tile([[0.1], [0.375], [0.6]], (1, lanes))
@@ -261,21 +267,43 @@ for name, cls in REGISTRY.items():
             ctrl.law(k * 1e-3, 1e-3, q, qd, ref, np.zeros(3), np.zeros(3), g, arm.pack().copy(),
                      state, tau, diag)
         out.setdefault(name, set()).update(g.seen)
-json.dump({k: sorted(v) for k, v in out.items()}, sys.stdout)
+json.dump({k: [sorted(v), sizes[k]] for k, v in out.items()}, sys.stdout)
 """
 
 
 def test_laws_read_only_their_packed_gains() -> None:
     """(c), run: every law in plain Python (``NUMBA_DISABLE_JIT=1``), shared code included, with
-    a gains vector that records what is read, reads no slot outside ``pack()``."""
+    a gains vector that records what is read, reads no slot outside ``law_gains()``: the
+    packed gains, then the constants block for a law whose controller has one (the neural
+    laws' centres), all of which the network's pass reads."""
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     run = subprocess.run([sys.executable, "-c", _READS_SCRIPT], check=True, env=env,
                          timeout=300, capture_output=True, text=True)
     reads = json.loads(run.stdout)
     assert set(reads) == set(REGISTRY)
-    for name, seen in reads.items():
-        size = REGISTRY[name].gains_type.packed_size()
+    for name, (seen, size) in reads.items():
+        packed = REGISTRY[name].gains_type.packed_size()
+        n_const = REGISTRY[name]().constants().shape[0]
+        assert size == packed + n_const, (name, size, packed, n_const)
         assert seen and min(seen) >= 0 and max(seen) < size, (name, seen, size)
+        assert set(range(packed, size)) <= set(seen), name  # the constants, every one read
+    assert {n for n in REGISTRY if REGISTRY[n]().constants().size} == {"asmc-nn",
+                                                                       "asmc-nn-paper"}
+
+
+def test_a_neural_law_without_its_constants_raises() -> None:
+    """Called with ``Gains.pack()`` alone (no centres after it), a neural law raises a clear
+    error, compiled and in plain Python, instead of reading past the gains vector."""
+    arm = CylindricalArm()
+    for name in ("asmc-nn", "asmc-nn-paper"):
+        ctrl = make(name)
+        q, qd = np.array([[0.1], [0.375], [0.6]]), np.zeros((3, 1))
+        state = np.asarray(ctrl.initial_state(arm.params, 1e-3)).reshape(1, -1).copy()
+        for fn in (ctrl.law, ctrl.law.py_func):
+            with pytest.raises(ValueError, match="law_gains"):
+                fn(0.0, 1e-3, q, qd, np.zeros(3), np.zeros(3), np.zeros(3), ctrl.gains.pack(),
+                   arm.pack().copy(), state, np.zeros((3, 1)),
+                   np.zeros((len(ctrl.diag_names), 1)))
 
 
 # --------------------------------------------------------------------------------------------

@@ -304,7 +304,7 @@ def test_implicit_smc_torque_by_hand() -> None:
         for qq, vv in ((q_a, qd_a), (q_b, qd_b)):  # two periods: the second sees the first's τ_m
             tau, diag = np.zeros((3, 1)), np.zeros((3, 1))
             ctrl.law.py_func(0.0, DT, qq.reshape(3, 1).copy(), vv.reshape(3, 1).copy(), q_d,
-                             qd_d, np.zeros(3), ctrl.gains.pack(), ARM.pack().copy(), state,
+                             qd_d, np.zeros(3), ctrl.law_gains(), ARM.pack().copy(), state,
                              tau, diag)
             taus.append((tau[:, 0].copy(), diag[:, 0].copy()))
         (tm_a, u_a, s_a), (tm_b, u_b, s_b) = by_hand(q_a, qd_a), by_hand(q_b, qd_b)

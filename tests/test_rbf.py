@@ -24,6 +24,8 @@ from cyltrack.control.rbf import (
     centres_view,
     exp_neg,
     features_k,
+    network_layout,
+    nn_constants,
     nn_state,
     padded,
     rbf_centres,
@@ -78,8 +80,8 @@ def test_exp_poly_is_the_chebyshev_interpolant_it_says() -> None:
     assert approx_err < 1e-17
 
 
-def _lane_state(n: int, lanes: int, seed: int) -> np.ndarray:
-    return np.stack([nn_state(n, seed)] * lanes)
+def _lane_state(n: int, lanes: int) -> np.ndarray:
+    return np.stack([nn_state(n)] * lanes)
 
 
 def test_features_equal_the_scalar_formula() -> None:
@@ -89,13 +91,16 @@ def test_features_equal_the_scalar_formula() -> None:
     for n in (1, 7, 8, 50, 53):
         m = padded(n)
         assert m % PAD == 0 and n <= m < n + PAD
-        state = _lane_state(n, 3, 2)
+        state = _lane_state(n, 3)
         c = rbf_centres(n, 2)
-        np.testing.assert_array_equal(centres_view(state[1], n), c.T)
-        ophi = 3 * m + N_IN * m + m
+        # the constants block after some other gains, as a law's gains vector holds it
+        cst = np.concatenate([np.full(5, np.nan), nn_constants(n, 2)])
+        np.testing.assert_array_equal(centres_view(cst[5:], n), c.T)
+        ophi = network_layout(m).phi
+        assert ophi == 3 * m and state.shape[1] == 4 * m  # W, then φ; the centres not per lane
         for b in (0.8, 1.7, 4.0):
             x = rng.uniform(-2, 2, N_IN)
-            features_k(state, 1, m, 0.5 / b**2, tuple(float(v) for v in x))
+            features_k(state, 1, m, cst, 5, 0.5 / b**2, tuple(float(v) for v in x))
             phi = np.array([math.exp(-math.fsum((x - c[i]) ** 2) / (2 * b**2))
                             for i in range(n)])
             stored = state[1, ophi:ophi + m]
@@ -111,10 +116,10 @@ def test_adapt_equals_the_scalar_update() -> None:
     u = np.finfo(float).eps / 2
     for n in (1, 7, 8, 50, 53):
         m = padded(n)
-        state = _lane_state(n, 2, 3)
+        state = _lane_state(n, 2)
         W = rng.standard_normal((3, n))
         weights_view(state[0], n)[...] = W
-        ophi = 3 * m + N_IN * m + m
+        ophi = network_layout(m).phi
         phi = rng.uniform(0.0, 1.0, n)
         state[0, ophi:ophi + n] = phi
         a = tuple(float(v) for v in rng.uniform(0.5, 1.0, 3))
@@ -133,7 +138,7 @@ def test_adapt_equals_the_scalar_update() -> None:
         sq = (new * new).ravel()
         assert abs(w2 - math.fsum(sq)) <= (gamma_n + 2 * u) * np.sum(sq)
         assert np.all(state[0, 0:3 * m].reshape(3, m)[:, n:] == 0.0)
-        np.testing.assert_array_equal(state[1], nn_state(n, 3))  # the other lane is untouched
+        np.testing.assert_array_equal(state[1], nn_state(n))  # the other lane is untouched
 
 
 _NOJIT_SCRIPT = """

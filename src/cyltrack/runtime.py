@@ -130,7 +130,7 @@ class Runtime:
                                                  strict=True))
         self._neg_limit = -self.tau_limit
         self._law = controller.law  # compiled (or loaded from the cache) here, not in step()
-        self._gains = controller.gains.pack()
+        self._gains = controller.law_gains()
         self._model = nominal.pack().copy()
         self._state0 = np.asarray(controller.initial_state(nominal.params, self.dt),
                                   dtype=np.float64)

@@ -19,7 +19,10 @@ q, qd     (3, L)      measured joint positions and velocities [θ1 rad, q2 m, q3
                       lane l in column l
 q_d …     (3,)        desired position, velocity, acceleration at t (shared by the lanes)
 gains     (n_g,)      the law's gains, packed by its frozen gains dataclass (``Gains.pack()``;
-                      a law reads them at offsets derived from the fields, ``Gains.offsets``)
+                      a law reads them at offsets derived from the fields, ``Gains.offsets``),
+                      then the constants its controller derives, shared by the lanes
+                      (``Controller.constants()``: ASMC-NN's centres); the whole vector is
+                      ``Controller.law_gains()``
 model     (14,)       the controller's *nominal* arm, ``ArmParameters.pack()`` (never the plant)
 state     (L, n_s)    memory the law owns and updates in place (integrals, filters, NN weights),
                       lane l in row l

@@ -143,10 +143,12 @@ from cyltrack.control.rbf import (
     N_IN,
     NN_DIAG,
     SCALES_FIELDS,
+    check_constants,
     covering_radius,
     network_lanes,
     network_layout,
     network_scales,
+    nn_constants,
     nn_state,
     orbit_cover,
     padded,
@@ -205,6 +207,8 @@ G_GAMMA, G_N_CENTRES, G_ROBUST, G_KAPPA, G_SIGMA, G_W_MAX, G_BIAS = ASMCNNGains.
 #: where smc_lanes and network_scales find their gains in this law's
 G_SMC = ASMCNNGains.offsets(*SMC_FIELDS)
 G_SCALES = ASMCNNGains.offsets(*SCALES_FIELDS)
+#: where the network's constants (its centres: rbf.nn_constants) start in ``law_gains()``
+G_CONSTANTS = ASMCNNGains.packed_size()
 
 
 @compile_law
@@ -212,6 +216,7 @@ def asmc_nn_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, di
     n = int(gains[G_N_CENTRES])
     bias = int(gains[G_BIAS])
     lay = network_layout(padded(n + 1 if bias > 0 else n))
+    check_constants(gains, G_CONSTANTS, lay)
     rob = int(gains[G_ROBUST])
     sc = network_scales(gains, G_SCALES)
     # the SMC part for every lane (the same code as smc, vectorised across lanes): τ_m + K_D s +
@@ -220,8 +225,8 @@ def asmc_nn_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, di
     smc_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC, model, dt, state, tau_out, diag)
     sigma = gains[G_SIGMA] if rob == 1 else 0.0
     kappa = gains[G_KAPPA] if rob == 2 else 0.0
-    network_lanes(state, lay, sc, q, qd, dt, triple(gains, G_GAMMA), sigma, kappa,
-                  n if bias > 0 else -1, bias == 2, tau_out, diag)
+    network_lanes(state, lay, gains, G_CONSTANTS, sc, q, qd, dt, triple(gains, G_GAMMA), sigma,
+                  kappa, n if bias > 0 else -1, bias == 2, tau_out, diag)
     if rob == 3:
         w_max = gains[G_W_MAX]
         for lane in range(q.shape[1]):
@@ -323,9 +328,15 @@ class ASMCNN(SwitchingController):
 
     def initial_state(self, model: ArmParameters, dt: float) -> FloatArray:
         g: ASMCNNGains = self.gains  # type: ignore[assignment]
-        net = nn_state(g.n_centres, g.seed, centres=self.centres,  # type: ignore[attr-defined]
-                       bias=g.bias != "none")
-        return np.concatenate([net, hold_memory(g.hold)])
+        return np.concatenate([nn_state(g.n_centres, bias=g.bias != "none"),
+                               hold_memory(g.hold)])
+
+    def constants(self) -> FloatArray:
+        """The network's centres (:func:`~cyltrack.control.rbf.nn_constants`), shared by
+        every lane: those of :meth:`for_run`, else the seeded hypercube."""
+        g: ASMCNNGains = self.gains  # type: ignore[assignment]
+        return nn_constants(g.n_centres, g.seed, centres=self.centres,  # type: ignore[attr-defined]
+                            bias=g.bias != "none")
 
     def describe(self) -> dict[str, Any]:
         out = super().describe()

@@ -26,9 +26,11 @@ from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.rbf import (
     NN_DIAG,
     SCALES_FIELDS,
+    check_constants,
     network_lanes,
     network_layout,
     network_scales,
+    nn_constants,
     nn_state,
     padded,
 )
@@ -63,16 +65,19 @@ G_GAMMA, G_N_CENTRES = ASMCNNPaperGains.offsets("gamma", "n_centres")
 #: where smc_paper_lanes and network_scales find their gains in this law's
 G_SMC_PAPER = ASMCNNPaperGains.offsets(*SMC_PAPER_FIELDS)
 G_SCALES = ASMCNNPaperGains.offsets(*SCALES_FIELDS)
+#: where the network's constants (its centres: rbf.nn_constants) start in ``law_gains()``
+G_CONSTANTS = ASMCNNPaperGains.packed_size()
 
 
 @compile_law
 def asmc_nn_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     lay = network_layout(padded(int(gains[G_N_CENTRES])))
+    check_constants(gains, G_CONSTANTS, lay)
     sc = network_scales(gains, G_SCALES)
     # the printed SMC part for every lane (smc-paper's own code), then each lane's network on top
     smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC_PAPER, model, tau_out, diag)
-    network_lanes(state, lay, sc, q, qd, dt, triple(gains, G_GAMMA), 0.0, 0.0, -1, False,
-                  tau_out, diag)
+    network_lanes(state, lay, gains, G_CONSTANTS, sc, q, qd, dt, triple(gains, G_GAMMA), 0.0,
+                  0.0, -1, False, tau_out, diag)
 
 
 class ASMCNNPaper(SwitchingController):
@@ -85,4 +90,10 @@ class ASMCNNPaper(SwitchingController):
     diag_names = NN_DIAG
 
     def initial_state(self, model: ArmParameters, dt: float) -> FloatArray:
-        return nn_state(self.gains.n_centres, self.gains.seed)  # type: ignore[attr-defined]
+        return nn_state(self.gains.n_centres)  # type: ignore[attr-defined]
+
+    def constants(self) -> FloatArray:
+        """The network's centres, the seeded hypercube (:func:`~cyltrack.control.rbf.nn_constants`),
+        shared by every lane."""
+        g = self.gains
+        return nn_constants(g.n_centres, g.seed)  # type: ignore[attr-defined]

@@ -246,6 +246,19 @@ class Controller:
         """The law's memory at t = 0 (empty for memoryless laws)."""
         return np.zeros(0)
 
+    def constants(self) -> FloatArray:
+        """Constants the law reads after its packed gains, the same for every lane (ASMC-NN:
+        its network's centres); empty by default. Stored once in :meth:`law_gains`, not in each
+        lane's state: a batch's lanes share one copy."""
+        return np.zeros(0)
+
+    def law_gains(self) -> FloatArray:
+        """The gains vector the law is called with (``gains`` of the ABI): ``gains.pack()``,
+        followed by :meth:`constants` when there are any."""
+        packed = self.gains.pack()
+        extra = np.asarray(self.constants(), dtype=np.float64)
+        return np.ascontiguousarray(np.concatenate([packed, extra])) if extra.size else packed
+
     def for_run(self, t: FloatArray, q_d: FloatArray, qd_d: FloatArray,
                 nominal: Any = None) -> Controller:
         """The controller as it runs on a reference sampled on the run's grid ``t`` (``q_d``,

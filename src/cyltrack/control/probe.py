@@ -87,7 +87,7 @@ def probe(controller: Controller, nominal: ArmParameters | None = None, dt: floa
     diag = np.zeros((nd, L))
     ref = (np.array([0.15, 0.42, 0.62]), np.array([0.1, 0.05, 0.05]), np.zeros(3))
     try:
-        checked(0.0, dt, q, qd, *ref, controller.gains.pack(), nominal.pack().copy(), state,
+        checked(0.0, dt, q, qd, *ref, controller.law_gains(), nominal.pack().copy(), state,
                 tau, diag)
     except IndexError as exc:
         raise LawError(f"{where}.law: indexes beyond its arrays ({exc}): diag has "

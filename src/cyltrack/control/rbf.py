@@ -7,14 +7,17 @@
 x ∈ R⁹ is the normalised (q, q̇, s). The centres are either a seeded Latin hypercube on
 [−1.5, 1.5]⁹ (the range J. Liu, *Radial Basis Function Neural Network Control for Mechanical
 Systems*, 2013, uses per input: :func:`rbf_centres`) or placed on the run's reference orbit
-(:func:`orbit_centres`), with the scales of the run's reference (:func:`run_scales`). A lane's
-network is its row of the law's state, in the blocks :class:`NetworkLayout` places: W
-output-major, W[i, j] at j m + i, and the centres coordinate-major, c_i[k] at k m + i (m the
-stored centre count), so that every loop runs over the centres with unit stride and vectorises.
-The bias unit, when there is one, is stored centre n_c (the first after the real ones, the
-centres rounded up to ``padded(n_c + 1)``): its centre sits at :data:`FAR` like the padding, and
-its φ is set after the feature pass (1, or the Gaussian in s alone), so it takes the same update
-as every other weight.
+(:func:`orbit_centres`), with the scales of the run's reference (:func:`run_scales`). What a lane
+learns is its row of the law's state: W, output-major, W[i, j] at j m + i, and φ of the period
+(m the stored centre count). The centres are constants every lane shares, so they are stored
+once, after the packed gains (``Controller.law_gains()``, :func:`nn_constants`),
+coordinate-major, c_i[k] at k m + i: every loop runs over the centres with unit stride and
+vectorises, and a group of lanes reads one copy of them (a copy per lane, 3.7 KB at 50 centres,
+was most of what a 64-lane group moved through the cache each period). The blocks are placed
+by :class:`NetworkLayout`. The bias unit, when there is one, is stored centre n_c (the first
+after the real ones, the centres rounded up to ``padded(n_c + 1)``): its centre sits at
+:data:`FAR` like the padding, and its φ is set after the feature pass (1, or the Gaussian in s
+alone), so it takes the same update as every other weight.
 Per period and lane, :func:`network_lanes` forms the inputs, then one pass over the centres
 gives φ (:func:`features_k`) and one over the weights gives τ_NN and the updated W
 (:func:`adapt_k`). These two are compiled with reassociation and fused multiply-add allowed
@@ -103,75 +106,87 @@ def padded(n):
 
 
 class NetworkLayout(NamedTuple):
-    """Where a network's blocks sit in a lane's row of the law's state, for ``m`` stored
-    (padded) centres; :func:`network_layout` builds it, compiled and in plain Python.
+    """Where a network's blocks sit, for ``m`` stored (padded) centres: in a lane's row of the
+    law's state (what the lane learns) and in the constants block every lane shares (the
+    centres, stored after the law's packed gains); :func:`network_layout` builds it, compiled
+    and in plain Python.
 
-    ======  ======  =====================================================================
-    block   length  content
-    ======  ======  =====================================================================
-    w       3 m     W, output-major: W[i, j] at w + j m + i
-    c       9 m     the centres, coordinate-major: c_i[k] at c + k m + i
-    c_sq    m       ‖c_i‖², constants of the centres (see :func:`features_k`)
-    phi     m       φ(x) of this period, from :func:`features_k` to :func:`adapt_k`
-    ======  ======  =====================================================================
+    =======  ==========  ======  ===============================================================
+    block    in          length  content
+    =======  ==========  ======  ===============================================================
+    w        state row   3 m     W, output-major: W[i, j] at w + j m + i
+    phi      state row   m       φ(x) of this period, from :func:`features_k` to :func:`adapt_k`
+    c        constants   9 m     the centres, coordinate-major: c_i[k] at c + k m + i
+    c_sq     constants   m       ‖c_i‖², constants of the centres (see :func:`features_k`)
+    =======  ==========  ======  ===============================================================
 
-    ``size`` is the row's length (the end of the last block).
+    ``size`` is the state row's length (the end of its last block), ``n_const`` the constants
+    block's.
     """
 
     m: int
     w: int
-    c: int
-    c_sq: int
     phi: int
     size: int
+    c: int
+    c_sq: int
+    n_const: int
 
 
 @njit(cache=True, inline="always")
 def network_layout(m):
     """The :class:`NetworkLayout` of a network stored with ``m`` centres (``padded(n)``)."""
-    c = 3 * m
-    c_sq = c + N_IN * m
-    phi = c_sq + m
-    return NetworkLayout(m, 0, c, c_sq, phi, phi + m)
+    return NetworkLayout(m, 0, 3 * m, 4 * m, 0, N_IN * m, (N_IN + 1) * m)
 
 
-def nn_state(n_centres: int, seed: int, centres: FloatArray | None = None,
-             bias: bool = False) -> FloatArray:
-    """A neural law's initial state, W = 0, in the blocks of
-    ``network_layout(padded(n_centres + bias))``.
+def _stored(n_centres: int, bias: bool) -> NetworkLayout:
+    return network_layout(int(padded(int(n_centres) + int(bool(bias)))))
+
+
+def nn_state(n_centres: int, bias: bool = False) -> FloatArray:
+    """A neural law's initial state row, W = 0 (and φ = 0), in the blocks of
+    ``network_layout(padded(n_centres + bias))``."""
+    return np.zeros(_stored(n_centres, bias).size)
+
+
+def nn_constants(n_centres: int, seed: int, centres: FloatArray | None = None,
+                 bias: bool = False) -> FloatArray:
+    """A neural law's constants block (the centres and their ‖c_i‖², :class:`NetworkLayout`),
+    the part of ``Controller.law_gains()`` after the packed gains.
 
     ``centres`` (k × 9, k ≤ n_centres) are the centres to store, else the seeded Latin hypercube
     (:func:`rbf_centres`); the stored centres k … m−1 sit at :data:`FAR` (those not placed, the
     bias unit's at index n_centres, and the padding), so their φ is 0.
     """
     n = int(n_centres)
-    lay = network_layout(int(padded(n + int(bool(bias)))))
+    lay = _stored(n, bias)
     m = lay.m
-    st = np.zeros(lay.size)
+    out = np.empty(lay.n_const)
     c = np.full((N_IN, m), FAR)
     placed = _centres(n, int(seed)) if centres is None else np.asarray(centres, dtype=np.float64)
     if placed.ndim != 2 or placed.shape[1] != N_IN or placed.shape[0] > n:
         raise ValueError(f"centres: expected at most {n} rows of {N_IN} coordinates, got shape "
                          f"{placed.shape}")
     c[:, :placed.shape[0]] = placed.T
-    st[lay.c:lay.c + N_IN * m] = c.ravel()
-    st[lay.c_sq:lay.c_sq + m] = np.sum(c * c, axis=0)
-    return st
+    out[lay.c:lay.c + N_IN * m] = c.ravel()
+    out[lay.c_sq:lay.c_sq + m] = np.sum(c * c, axis=0)
+    return out
 
 
 def weights_view(state: FloatArray, n_centres: int, bias: bool = False) -> FloatArray:
-    """Wᵀ (3, n + bias) as a view into a neural law's state (row j: the weights of output j;
+    """Wᵀ (3, n + bias) as a view into a neural law's state row (row j: the weights of output j;
     with ``bias``, the last column is the bias unit's)."""
+    lay = _stored(n_centres, bias)
     n = int(n_centres) + int(bool(bias))
-    lay = network_layout(int(padded(n)))
     return state[lay.w:lay.w + 3 * lay.m].reshape(3, lay.m)[:, :n]
 
 
-def centres_view(state: FloatArray, n_centres: int, bias: bool = False) -> FloatArray:
-    """The centres (9, n), coordinate-major, as a view into a neural law's state."""
+def centres_view(constants: FloatArray, n_centres: int, bias: bool = False) -> FloatArray:
+    """The centres (9, n), coordinate-major, as a view into a neural law's constants block
+    (:func:`nn_constants`, the end of ``Controller.law_gains()``)."""
+    lay = _stored(n_centres, bias)
     n = int(n_centres)
-    lay = network_layout(int(padded(n + int(bool(bias)))))
-    return state[lay.c:lay.c + N_IN * lay.m].reshape(N_IN, lay.m)[:, :n]
+    return constants[lay.c:lay.c + N_IN * lay.m].reshape(N_IN, lay.m)[:, :n]
 
 
 # -- the network's geometry from the run's reference -----------------------------------------
@@ -393,10 +408,11 @@ _FAST = {"contract", "reassoc"}
 
 
 @njit(cache=True, fastmath=_FAST)
-def features_k(state, lane, n, inv2b2, x):
+def features_k(state, lane, n, cst, at, inv2b2, x):
     """φ(x) into the φ block of lane ``lane``'s network (row ``lane`` of ``state``, blocks of
     ``network_layout(n)``, ``n`` its stored, padded, centre count; so also below), for the
-    normalised input ``x`` (a 9-tuple).
+    normalised input ``x`` (a 9-tuple), with the centres of the constants block at ``cst[at:]``
+    (the law's gains vector and the block's offset in it).
 
     The exponent is expanded, ‖x − c_i‖²/(2b²) = (‖x‖² + ‖c_i‖²)/(2b²) + Σ_k (−x_k/b²) c_i[k]:
     ten multiply-adds per centre instead of nine subtractions and nine multiply-adds. Its
@@ -416,7 +432,7 @@ def features_k(state, lane, n, inv2b2, x):
     """
     _wide_vectors()
     lay = network_layout(n)
-    oc, ok, ophi = lay.c, lay.c_sq, lay.phi
+    oc, ok, ophi = at + lay.c, at + lay.c_sq, lay.phi
     x0, x1, x2, x3, x4, x5, x6, x7, x8 = x
     y0 = inv2b2 * (x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3 + x4 * x4 + x5 * x5 + x6 * x6
                    + x7 * x7 + x8 * x8)
@@ -426,22 +442,18 @@ def features_k(state, lane, n, inv2b2, x):
     if not _SPLIT_FEATURES:
         for i in range(n):
             c = oc + i
-            y = (y0 + inv2b2 * state[lane, ok + i] + u0 * state[lane, c]
-                 + u1 * state[lane, c + n] + u2 * state[lane, c + 2 * n]
-                 + u3 * state[lane, c + 3 * n] + u4 * state[lane, c + 4 * n]
-                 + u5 * state[lane, c + 5 * n] + u6 * state[lane, c + 6 * n]
-                 + u7 * state[lane, c + 7 * n] + u8 * state[lane, c + 8 * n])
+            y = (y0 + inv2b2 * cst[ok + i] + u0 * cst[c] + u1 * cst[c + n] + u2 * cst[c + 2 * n]
+                 + u3 * cst[c + 3 * n] + u4 * cst[c + 4 * n] + u5 * cst[c + 5 * n]
+                 + u6 * cst[c + 6 * n] + u7 * cst[c + 7 * n] + u8 * cst[c + 8 * n])
             state[lane, ophi + i] = exp_neg(y)
         return
     # the same arithmetic in two loops: the exponents into the φ block, then φ in place
     for i in range(n):
         c = oc + i
         state[lane, ophi + i] = (
-            y0 + inv2b2 * state[lane, ok + i] + u0 * state[lane, c]
-            + u1 * state[lane, c + n] + u2 * state[lane, c + 2 * n]
-            + u3 * state[lane, c + 3 * n] + u4 * state[lane, c + 4 * n]
-            + u5 * state[lane, c + 5 * n] + u6 * state[lane, c + 6 * n]
-            + u7 * state[lane, c + 7 * n] + u8 * state[lane, c + 8 * n])
+            y0 + inv2b2 * cst[ok + i] + u0 * cst[c] + u1 * cst[c + n] + u2 * cst[c + 2 * n]
+            + u3 * cst[c + 3 * n] + u4 * cst[c + 4 * n] + u5 * cst[c + 5 * n]
+            + u6 * cst[c + 6 * n] + u7 * cst[c + 7 * n] + u8 * cst[c + 8 * n])
     for i in range(n):
         state[lane, ophi + i] = exp_neg(state[lane, ophi + i])
 
@@ -500,13 +512,14 @@ def network_scales(gains, at):
 
 
 @njit(cache=True, error_model="numpy")
-def network_lanes(state, lay, sc, q, qd, dt, gamma, sigma, kappa, bias_at, bias_gated, tau_out,
-                  diag):
+def network_lanes(state, lay, cst, at, sc, q, qd, dt, gamma, sigma, kappa, bias_at, bias_gated,
+                  tau_out, diag):
     """τ += τ_NN for every lane, with s read from diag[0:3], where the sliding-mode pass left
     it; τ_NN into diag[3:6] and ‖W‖_F after the update into diag[6]. ``lay`` is the networks'
-    :class:`NetworkLayout`, ``gamma`` the adaptation gains Γ (3-tuple), ``bias_at`` the stored
-    index of the bias unit, or −1 for none; its φ is exp(−‖s/s_s‖²/(2b²)) if ``bias_gated``, else
-    1. The update, per output j, is
+    :class:`NetworkLayout`, their shared constants block at ``cst[at:]`` (the law's gains, the
+    block's offset, checked by :func:`check_constants`), ``gamma`` the adaptation gains Γ
+    (3-tuple), ``bias_at`` the stored index of the bias unit, or −1 for none; its φ is
+    exp(−‖s/s_s‖²/(2b²)) if ``bias_gated``, else 1. The update, per output j, is
 
         W⁺_j = (W_j + dt Γ_j φ s_j) / (1 + dt Γ_j ℓ_j),   ℓ_j = σ + κ |s_j| / s_s,j
 
@@ -533,7 +546,7 @@ def network_lanes(state, lay, sc, q, qd, dt, gamma, sigma, kappa, bias_at, bias_
         a1 = 1.0 / (1.0 + dg1 * (sigma + k1 * abs(s1)))
         a2 = 1.0 / (1.0 + dg2 * (sigma + k2 * abs(s2)))
         a3 = 1.0 / (1.0 + dg3 * (sigma + k3 * abs(s3)))
-        features_k(state, lane, m, inv2b2, x)
+        features_k(state, lane, m, cst, at, inv2b2, x)
         if bias_at >= 0:
             state[lane, lay.phi + bias_at] = (
                 exp_neg(inv2b2 * (x[6] * x[6] + x[7] * x[7] + x[8] * x[8])) if bias_gated
@@ -545,3 +558,16 @@ def network_lanes(state, lay, sc, q, qd, dt, gamma, sigma, kappa, bias_at, bias_
         tau_out[2, lane] += t3
         diag[3, lane], diag[4, lane], diag[5, lane] = t1, t2, t3
         diag[6, lane] = math.sqrt(w2)
+
+
+
+@njit(cache=True)
+def check_constants(gains, at, lay):
+    """Raise unless the law's ``gains`` vector holds the network's constants block (``lay``) at
+    ``at``, the packed gains' length: a neural law called with ``Gains.pack()`` alone, instead
+    of ``Controller.law_gains()``, stops here rather than reading centres past the vector's
+    end."""
+    if gains.shape[0] < at + lay.n_const:
+        raise ValueError("a neural law's gains vector ends before its network's centres: call "
+                         "the law with Controller.law_gains() (the packed gains followed by "
+                         "the network's constants), not Gains.pack() alone")

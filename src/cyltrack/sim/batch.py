@@ -161,7 +161,7 @@ def simulate_batch(plants: Sequence[CylindricalArm], controller: Controller, ref
     engine = compiled(batch_rollouts)
     warmup.wait(warmup.law_item(controller.name))
     p_model = nominal.pack().copy()
-    gains = controller.gains.pack()
+    gains = controller.law_gains()
     for a in range(0, N, chunk):
         b = min(N, a + chunk)
         c = b - a

@@ -67,7 +67,8 @@ from cyltrack.model.params import P_COUL, P_SIZE
 #: sample, loop set-up) until the bank (~30 KB at 64) and the laws' state leave the caches. On the
 #: AMD EPYC (Zen 3, AVX2, 32 KiB L1d), one group on one core, ns per lane and period (``python
 #: benchmarks/bench_lanes.py``, two runs): SMC 30.6-31.3 at 32 lanes, 25.2-26.3 at 64, 23.4-24.4
-#: at 128; ASMC-NN 224-246, 242-246, 263-267 (its state, 5.8 KB a lane, leaves L2 at 128).
+#: at 128; ASMC-NN 224-246, 242-246, 263-267 (its state was 5.8 KB a lane then; 1.7 KB since
+#: the centres are stored once for the group, in the law's gains: rbf.nn_constants).
 LANES = 64
 
 #: bytes of a cache line: :func:`aligned_rows` starts a law's state on one

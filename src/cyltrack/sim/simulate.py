@@ -430,7 +430,7 @@ def run_prepared(plant: CylindricalArm, controller: Controller, nominal: Cylindr
     warmup.wait(warmup.law_item(controller.name))
     engine(
         controller.law, plant.pack()[None].copy(), 0, 1, nominal.pack().copy(),
-        controller.gains.pack(), state, prep.dt, prep.substeps, (prep.Qd, prep.Qdd, prep.Qddd),
+        controller.law_gains(), state, prep.dt, prep.substeps, (prep.Qd, prep.Qdd, prep.Qddd),
         prep.D[None], np.ones((1, 3)), noise, prep.limits[None].copy(), prep.delay, prep.q0,
         prep.qd0, nd, 0, np.zeros((0, 9, 3)), status, events, tuple(rec), rec_diag)
     rows = int(status[0, 0])
