@@ -46,7 +46,7 @@ def test_exp_neg_on_a_dense_grid_and_its_ends() -> None:
                          np.linspace(60.0, Y_MAX, 2001)])
     got = np.array([exp_neg(y) for y in ys])
     rel = np.abs(got - np.exp(-ys)) / np.exp(-ys)
-    assert rel.max() < 1e-12
+    assert rel.max() < 5e-16  # the docstring's bound (Estrin's scheme: 4.3e-16 measured)
     assert exp_neg(0.0) == 1.0
     # beyond Y_MAX, exp_neg is 0 where exp(−y) is below 3.31e-308: the most it drops
     assert math.exp(-Y_MAX) < 3.31e-308

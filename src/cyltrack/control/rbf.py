@@ -27,7 +27,7 @@ as in a single rollout.
 
 φ uses :func:`exp_neg`, an exponential made of multiplications, a polynomial and a power of two
 built from its bits, because the compiler can vectorise it over the centres where it cannot
-vectorise calls to the C library's ``exp``; it agrees with ``math.exp`` to about 2e-16 relative.
+vectorise calls to the C library's ``exp``; it agrees with ``math.exp`` to 5e-16 relative.
 """
 
 from __future__ import annotations
@@ -328,28 +328,28 @@ def exp_neg(y):
     """exp(−y) for −708 ≤ y, without calling the C library (so a loop of it vectorises).
 
     y = k ln 2 + r with k = round(y / ln 2) and |r| ≤ ln 2 / 2, computed in two parts so r is
-    exact to an ulp; exp(−r) by :data:`EXP_POLY`; 2^−k built in the exponent field. Relative
-    error ~2e-16 for y ≤ :data:`Y_MAX`, where the result is at least 3.3e-308 (a normal
-    double); 0 beyond, where exp(−y) is below that (in double precision it is a subnormal, or 0
-    for y ≥ 746): the network's features lose nothing a sum with other terms could show.
+    exact to an ulp; exp(−r) by :data:`EXP_POLY`, evaluated by Estrin's scheme; 2^−k built in
+    the exponent field. Relative error below 5e-16 for y ≤ :data:`Y_MAX`, where the result is
+    at least 3.3e-308 (a normal double); 0 beyond, where exp(−y) is below that (in double
+    precision it is a subnormal, or 0 for y ≥ 746): the network's features lose nothing a sum
+    with other terms could show.
     """
     yc = min(y, Y_MAX)
     t = yc * _LOG2E + _SHIFTER
     kf = t - _SHIFTER  # k, exactly
     x = (kf * _LN2_HI - yc) + kf * _LN2_LO  # −r
+    # Estrin's scheme: pairs of coefficients, then x², x⁴, x⁸, so the longest chain of dependent
+    # operations is five deep instead of Horner's eleven. A lane's feature pass is only 13
+    # vectors long on AVX2, short enough that the chain's latency, not the arithmetic, bounded
+    # it: on the AMD EPYC (Zen 3) the passes took 153-161 ns a lane and period against 173-176
+    # with Horner (an ad-hoc comparison in one process), at one more multiplication and a
+    # relative error of at most 4.3e-16 against 2.2e-16 (tests/test_rbf.py)
     c = EXP_POLY
-    p = c[11]
-    p = p * x + c[10]
-    p = p * x + c[9]
-    p = p * x + c[8]
-    p = p * x + c[7]
-    p = p * x + c[6]
-    p = p * x + c[5]
-    p = p * x + c[4]
-    p = p * x + c[3]
-    p = p * x + c[2]
-    p = p * x + c[1]
-    p = p * x + c[0]
+    x2 = x * x
+    x4 = x2 * x2
+    p = (((c[0] + c[1] * x) + (c[2] + c[3] * x) * x2)
+         + ((c[4] + c[5] * x) + (c[6] + c[7] * x) * x2) * x4
+         + ((c[8] + c[9] * x) + (c[10] + c[11] * x) * x2) * (x4 * x4))
     # t's bits are those of the shifter plus k, and the shifter's low 12 bits are 0: shifted
     # into the exponent field they give k << 52, so 2^−k is (1023 − k) << 52 (k ≤ 1022)
     v = p * _as_double(_ONE_BITS - (_as_bits(t) << 52))
