@@ -182,7 +182,8 @@ def _is_law(fn: ast.FunctionDef | None) -> bool:
 def test_no_gains_subscript_is_a_literal() -> None:
     """(b) No module of the control package reads a gains array at a literal offset: a law
     (a ``compile_law`` function) reads its gains at its module's ``G_`` offsets only (plus a
-    joint index), code shared between laws at offsets its caller passed in."""
+    joint index) or takes its constants block whole (``gains[G_CONSTANTS:]``), code shared
+    between laws at offsets its caller passed in."""
     law_gains = _law_gains()
     wrong = []
     for mod_name, mod in _modules().items():
@@ -190,6 +191,9 @@ def test_no_gains_subscript_is_a_literal() -> None:
             where = f"{mod_name}.py:{sub.lineno}: {ast.unparse(sub)}"
             idx = sub.slice
             base = idx.left if isinstance(idx, ast.BinOp) else idx
+            if isinstance(idx, ast.Slice) and isinstance(idx.lower, ast.Name) \
+                    and idx.lower.id == "G_CONSTANTS" and idx.upper is None and idx.step is None:
+                continue  # the controller's constants block, to the vector's end
             if _is_literal(idx):
                 wrong.append(where)
             elif not isinstance(base, ast.Name):
@@ -287,15 +291,16 @@ def test_laws_read_only_their_packed_gains() -> None:
         assert size == packed + n_const, (name, size, packed, n_const)
         assert seen and min(seen) >= 0 and max(seen) < size, (name, seen, size)
         assert set(range(packed, size)) <= set(seen), name  # the constants, every one read
-    assert {n for n in REGISTRY if REGISTRY[n]().constants().size} == {"asmc-nn",
-                                                                       "asmc-nn-paper"}
+    assert {n for n in REGISTRY if REGISTRY[n]().constants().size} == {
+        "asmc-nn", "asmc-nn-paper", "fsmc"}
 
 
-def test_a_neural_law_without_its_constants_raises() -> None:
-    """Called with ``Gains.pack()`` alone (no centres after it), a neural law raises a clear
-    error, compiled and in plain Python, instead of reading past the gains vector."""
+def test_a_law_without_its_constants_raises() -> None:
+    """Called with ``Gains.pack()`` alone (no centres, no rule base after it), a law with
+    constants raises a clear error, compiled and in plain Python, instead of reading past the
+    gains vector."""
     arm = CylindricalArm()
-    for name in ("asmc-nn", "asmc-nn-paper"):
+    for name in ("asmc-nn", "asmc-nn-paper", "fsmc"):
         ctrl = make(name)
         q, qd = np.array([[0.1], [0.375], [0.6]]), np.zeros((3, 1))
         state = np.asarray(ctrl.initial_state(arm.params, 1e-3)).reshape(1, -1).copy()

@@ -21,8 +21,8 @@ q_d …     (3,)        desired position, velocity, acceleration at t (shared by
 gains     (n_g,)      the law's gains, packed by its frozen gains dataclass (``Gains.pack()``;
                       a law reads them at offsets derived from the fields, ``Gains.offsets``),
                       then the constants its controller derives, shared by the lanes
-                      (``Controller.constants()``: ASMC-NN's centres); the whole vector is
-                      ``Controller.law_gains()``
+                      (``Controller.constants()``: ASMC-NN's centres, FSMC's rule base); the
+                      whole vector is ``Controller.law_gains()``
 model     (14,)       the controller's *nominal* arm, ``ArmParameters.pack()`` (never the plant)
 state     (L, n_s)    memory the law owns and updates in place (integrals, filters, NN weights),
                       lane l in row l

@@ -248,8 +248,8 @@ class Controller:
 
     def constants(self) -> FloatArray:
         """Constants the law reads after its packed gains, the same for every lane (ASMC-NN:
-        its network's centres); empty by default. Stored once in :meth:`law_gains`, not in each
-        lane's state: a batch's lanes share one copy."""
+        its network's centres; FSMC: its rule base); empty by default. Stored once in
+        :meth:`law_gains`, not in each lane's state: a batch's lanes share one copy."""
         return np.zeros(0)
 
     def law_gains(self) -> FloatArray:

@@ -81,14 +81,15 @@ from numba import njit
 from cyltrack.control import sampled
 from cyltrack.control.abi import compile_law
 from cyltrack.control.base import Controller, Gains, Triple
-from cyltrack.control.fuzzy import FuzzyRuleBase, fuzzy_switch
+from cyltrack.control.fuzzy import FZ_N, FuzzyRuleBase, fuzzy_switch, rule_base_size
 from cyltrack.control.sliding import DISCRETISATIONS, HOLDS, hold_lane, sliding_terms
 from cyltrack.model.dynamics import mass_diag_s
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import FloatArray
 
-#: s_prev (3), ṡ_f (3), started flag, the hold's memory τ_m,k−1 (3, :func:`.sliding.hold_lane`);
-#: then the packed rule base
+#: the state: s_prev (3), ṡ_f (3), started flag, the hold's memory τ_m,k−1 (3,
+#: :func:`.sliding.hold_lane`). The packed rule base is a constant every lane shares: it follows
+#: the packed gains (:meth:`FSMC.constants`, at :data:`G_CONSTANTS`)
 S_HOLD = 7
 _SCRATCH = 10
 
@@ -109,6 +110,8 @@ class FSMCGains(Gains):
                                                       "hold": HOLDS}
 
 
+#: where the rule base (FuzzyRuleBase.pack()) starts in ``law_gains()``
+G_CONSTANTS = FSMCGains.packed_size()
 G_LAM, G_KD, G_K, G_PHI_S, G_PHI_SD, G_TF, G_DISCRETISATION, G_HOLD = FSMCGains.offsets(
     "lam", "kd", "k", "phi_s", "phi_sd", "tf", "discretisation", "hold")
 
@@ -172,6 +175,11 @@ def fsmc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag)
     a = dt / (gains[G_TF] + dt)
     implicit = int(gains[G_DISCRETISATION]) == 1
     hold = int(gains[G_HOLD]) == 1
+    rules = gains[G_CONSTANTS:]
+    if rules.shape[0] <= FZ_N or rules.shape[0] < rule_base_size(int(rules[FZ_N])):
+        raise ValueError("fsmc: its gains vector ends before the rule base: call the law with "
+                         "Controller.law_gains() (the packed gains followed by the rule base), "
+                         "not Gains.pack() alone")
     for lane in range(q.shape[1]):
         s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, G_LAM, q, qd, lane, q_d, qd_d,
                                                qdd_d, False)
@@ -179,7 +187,6 @@ def fsmc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag)
             m1, m2, m3 = hold_lane(state, S_HOLD, lane, m1, m2, m3)
         M1, M2, M3 = mass_diag_s(model, q[2, lane])
         st = state[lane]
-        rules = st[_SCRATCH:]
         for j in range(3):
             sj = s1 if j == 0 else (s2 if j == 1 else s3)
             mj = m1 if j == 0 else (m2 if j == 1 else m3)
@@ -216,7 +223,12 @@ class FSMC(Controller):
     def initial_state(self, model: ArmParameters, dt: float) -> FloatArray:
         scratch = np.zeros(_SCRATCH)
         scratch[S_HOLD:S_HOLD + 3] = np.nan  # no sample before the first (sliding.held)
-        return np.concatenate([scratch, FuzzyRuleBase().pack()])
+        return scratch
+
+    def constants(self) -> FloatArray:
+        """The packed rule base (:class:`~cyltrack.control.fuzzy.FuzzyRuleBase`), which every
+        lane reads."""
+        return FuzzyRuleBase().pack()
 
     def sampled_data_check(self, nominal: ArmParameters, dt: float, *,
                            q_min: Sequence[float] | None = None,

@@ -103,18 +103,26 @@ __all__ = [
     "FZ_AND",
     "FZ_N",
     "FZ_PEAKS",
-    "SET_NAMES_7",
     "FuzzyRuleBase",
+    "SET_NAMES_7",
     "diagonal_table",
     "fuzzy_switch",
     "infer",
     "packed_size",
+    "rule_base_size",
     "uniform_peaks",
 ]
 
 # Layout of the packed array (see the module table).
 FZ_N, FZ_AND, FZ_ACC = 0, 1, 2
 FZ_PEAKS = 3
+
+
+@njit(cache=True)
+def rule_base_size(n):
+    """The length of a packed rule base with ``n`` sets per variable (the layout above; compiled,
+    for a law that checks the rule base it is given: :func:`packed_size` validates n first)."""
+    return FZ_PEAKS + 2 * n + n * n
 
 #: Names of the 7 sets, index 0 … 6.
 SET_NAMES_7 = ("NB", "NM", "NS", "ZE", "PS", "PM", "PB")
@@ -130,8 +138,7 @@ def _check_n(name: str, n: object, least: int) -> int:
 
 def packed_size(n_sets: int) -> int:
     """Length of the packed array for ``n_sets`` sets per variable: 3 + 2n + n²."""
-    n = _check_n("n_sets", n_sets, 2)
-    return FZ_PEAKS + 2 * n + n * n
+    return int(rule_base_size(_check_n("n_sets", n_sets, 2)))
 
 
 def uniform_peaks(n_sets: int) -> FloatArray:
