@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/bench_network.py [--repeat 30]``. Times ``features_k`` + ``adapt_k``
 (``cyltrack.control.rbf``) per lane and period over the package's lanes a group
-(``cyltrack.sim.engine.LANES``), the default network (50 centres), in four comparisons, each
+(``cyltrack.sim.engine.LANES``), the default network (50 centres), in five comparisons, each
 pair interleaved in one process and the best of ``--repeat`` kept (this machine's load swings
 ±20 % between runs; interleaving makes both sides see the same):
 
@@ -12,6 +12,8 @@ pair interleaved in one process and the best of ``--repeat`` kept (this machine'
   iteration; 52 without, ``PAD`` = 4) against 56 (a multiple of 8), both on a cache line;
 - the centres stored once for the group (as the package does, after the gains) against a copy
   per lane (as the lane's state held them before), both on a cache line;
+- the centres' s-coordinates 0, as the orbit places them (the default: the pass skips those
+  three terms), against the hypercube's, all nine summed;
 - the feature pass as shipped (marked for 512-bit vectors) against the same loop written here
   without the mark (LLVM's default width for this CPU), both on a cache line.
 
@@ -74,19 +76,28 @@ def _runner(features: Callable[..., None]) -> Callable[..., None]:
     return run  # type: ignore[no-any-return]
 
 
-def lane_state(m: int, offset_bytes: int, per_lane: bool = False
+def lane_state(m: int, offset_bytes: int, per_lane: bool = False, s_free: bool = True
                ) -> tuple[np.ndarray, np.ndarray, int]:
     """LANES rows of the default network's state stored with m centres (m a multiple of 4,
     ≥ 50), starting ``offset_bytes`` past a cache line, and its constants (the centres): one
     row the lanes share, as the package stores them, or with ``per_lane`` a copy per lane, as
-    it did before; returns (state, constants, m)."""
+    it did before; the centres' s-coordinates 0, as the orbit places them (the default), or
+    with ``s_free=False`` the hypercube's; returns (state, constants, m)."""
+    placed = rbf_centres(N_CENTRES, 0)
+    if s_free:
+        placed = placed.copy()
+        placed[:, 6:] = 0.0
     if m == padded(N_CENTRES):
-        one, cst = nn_state(N_CENTRES), nn_constants(N_CENTRES, 0)
+        one, cst = nn_state(N_CENTRES), nn_constants(N_CENTRES, 0, centres=placed)
     else:  # the same layout as nn_state and nn_constants, with m stored centres
-        one = np.zeros(network_layout(m).size)
+        lay = network_layout(m)
+        one = np.zeros(lay.size)
         c = np.full((N_IN, m), FAR)
-        c[:, :N_CENTRES] = rbf_centres(N_CENTRES, 0).T
-        cst = np.concatenate([c.ravel(), np.sum(c * c, axis=0)])
+        c[:, :N_CENTRES] = placed.T
+        cst = np.zeros(lay.n_const)
+        cst[lay.c:lay.c_sq] = c.ravel()
+        cst[lay.c_sq:lay.s_free] = np.sum(c * c, axis=0)
+        cst[lay.s_free] = float(s_free)
     k = offset_bytes // 8
     buf = aligned_rows(1, LANES * one.shape[0] + k)
     state = buf[0, k:].reshape(LANES, one.shape[0])
@@ -128,6 +139,10 @@ def main() -> None:
     compare(f"the centres ({m} stored, on a cache line)",
             {"one copy the lanes share (shipped)": (shipped, *lane_state(m, 0)),
              "a copy per lane": (shipped, *lane_state(m, 0, per_lane=True))}, a.repeat)
+    compare(f"the centres' s-coordinates ({m} stored, on a cache line)",
+            {"0, as on the orbit (the default)": (shipped, *lane_state(m, 0)),
+             "the hypercube's (nine terms)": (shipped, *lane_state(m, 0, s_free=False))},
+            a.repeat)
     compare(f"vector width of the feature pass ({m} stored centres, on a cache line)",
             {"marked for 512 bits (shipped)": (shipped, *lane_state(m, 0)),
              "unmarked (LLVM's default)": (unmarked, *lane_state(m, 0))}, a.repeat)

@@ -86,27 +86,37 @@ def _lane_state(n: int, lanes: int) -> np.ndarray:
 
 def test_features_equal_the_scalar_formula() -> None:
     """φ from the expanded, vectorised pass against exp(−‖x − c‖²/(2b²)) summed directly, for
-    centre counts below, at and above a multiple of PAD, in a middle lane of a 2-D state."""
+    centre counts below, at and above a multiple of PAD, in a middle lane of a 2-D state; for
+    hypercube centres (all nine terms summed) and for centres with s = 0, as the orbit places
+    them (the constants block's ``s_free``: the s-terms skipped), some of them fewer than the
+    stored count (the rest at FAR), with inputs whose s-part is not small."""
     rng = np.random.default_rng(4)
     for n in (1, 7, 8, 50, 53):
         m = padded(n)
         assert m % PAD == 0 and n <= m < n + PAD
-        state = _lane_state(n, 3)
-        c = rbf_centres(n, 2)
-        # the constants block after some other gains, as a law's gains vector holds it
-        cst = np.concatenate([np.full(5, np.nan), nn_constants(n, 2)])
-        np.testing.assert_array_equal(centres_view(cst[5:], n), c.T)
-        ophi = network_layout(m).phi
-        assert ophi == 3 * m and state.shape[1] == 4 * m  # W, then φ; the centres not per lane
-        for b in (0.8, 1.7, 4.0):
-            x = rng.uniform(-2, 2, N_IN)
-            features_k(state, 1, m, cst, 5, 0.5 / b**2, tuple(float(v) for v in x))
-            phi = np.array([math.exp(-math.fsum((x - c[i]) ** 2) / (2 * b**2))
-                            for i in range(n)])
-            stored = state[1, ophi:ophi + m]
-            np.testing.assert_allclose(stored[:n], phi, rtol=1e-12, atol=0)
-            assert np.all(stored[n:] == 0.0)  # the padding centres contribute nothing
-        assert np.all(state[[0, 2], ophi:] == 0.0)  # the other lanes are untouched
+        lay = network_layout(m)
+        on_orbit = rbf_centres(n, 5)[: max(1, n - 3)].copy()
+        on_orbit[:, 6:] = 0.0
+        for c, s_free in ((rbf_centres(n, 2), 0.0), (on_orbit, 1.0)):
+            state = _lane_state(n, 3)
+            k = c.shape[0]
+            # the constants block after some other gains, as a law's gains vector holds it
+            block = nn_constants(n, 2, centres=c)
+            cst = np.concatenate([np.full(5, np.nan), block])
+            assert block.shape[0] == lay.n_const and block[lay.s_free] == s_free
+            np.testing.assert_array_equal(centres_view(cst[5:], n)[:, :k], c.T)
+            ophi = lay.phi
+            assert ophi == 3 * m and state.shape[1] == 4 * m  # W, then φ; no centres per lane
+            for b in (0.8, 1.7, 4.0):
+                x = rng.uniform(-2, 2, N_IN)
+                x[6:] *= 20.0  # a large s: the skipped terms would matter if they were not 0
+                features_k(state, 1, m, cst, 5, 0.5 / b**2, tuple(float(v) for v in x))
+                phi = np.array([math.exp(-math.fsum((x - c[i]) ** 2) / (2 * b**2))
+                                for i in range(k)])
+                stored = state[1, ophi:ophi + m]
+                np.testing.assert_allclose(stored[:k], phi, rtol=1e-12, atol=1e-300)
+                assert np.all(stored[k:] == 0.0)  # centres not placed and padding: nothing
+            assert np.all(state[[0, 2], ophi:] == 0.0)  # the other lanes are untouched
 
 
 def test_adapt_equals_the_scalar_update() -> None:
@@ -170,3 +180,21 @@ def test_network_in_plain_python_agrees_with_compiled(tmp_path: Path) -> None:
         ref = py[name]
         scale = np.max(np.abs(ref), axis=0)
         assert np.all(np.abs(got - ref) <= 1e-12 * scale), name
+
+
+def test_orbit_centres_are_s_free_and_the_hypercube_is_not() -> None:
+    """The constants block's ``s_free`` flag as the laws build it: set for centres placed on
+    the reference's orbit (s = 0 there), clear for the seeded hypercube (the default before a
+    run, and the printed law's)."""
+    t = np.linspace(0.0, 2.0, 2001)
+    ref = ct.reference.Sinusoid((0.5, 0.15, 0.15), 1.0, offset=(0.0, 0.375, 0.6))
+    q_d, qd_d, _ = ref.sample(t)
+    base = ct.control.make("asmc-nn")
+    n = base.gains.n_centres  # type: ignore[attr-defined]
+    lay = network_layout(padded(n + 1))  # the bias unit
+    placed = base.for_run(t, q_d, qd_d)
+    assert placed.placed == "orbit"  # type: ignore[attr-defined]
+    assert placed.constants()[lay.s_free] == 1.0
+    assert base.constants()[lay.s_free] == 0.0
+    paper = ct.control.make("asmc-nn-paper")
+    assert paper.constants()[network_layout(padded(n)).s_free] == 0.0

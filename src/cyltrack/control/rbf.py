@@ -118,6 +118,8 @@ class NetworkLayout(NamedTuple):
     phi      state row   m       φ(x) of this period, from :func:`features_k` to :func:`adapt_k`
     c        constants   9 m     the centres, coordinate-major: c_i[k] at c + k m + i
     c_sq     constants   m       ‖c_i‖², constants of the centres (see :func:`features_k`)
+    s_free   constants   1       1.0 if every placed centre's s-coordinates (inputs 7-9) are 0,
+                                 as on the orbit (:func:`orbit_centres`), else 0.0
     =======  ==========  ======  ===============================================================
 
     ``size`` is the state row's length (the end of its last block), ``n_const`` the constants
@@ -130,13 +132,14 @@ class NetworkLayout(NamedTuple):
     size: int
     c: int
     c_sq: int
+    s_free: int
     n_const: int
 
 
 @njit(cache=True, inline="always")
 def network_layout(m):
     """The :class:`NetworkLayout` of a network stored with ``m`` centres (``padded(n)``)."""
-    return NetworkLayout(m, 0, 3 * m, 4 * m, 0, N_IN * m, (N_IN + 1) * m)
+    return NetworkLayout(m, 0, 3 * m, 4 * m, 0, N_IN * m, (N_IN + 1) * m, (N_IN + 1) * m + 1)
 
 
 def _stored(n_centres: int, bias: bool) -> NetworkLayout:
@@ -170,6 +173,7 @@ def nn_constants(n_centres: int, seed: int, centres: FloatArray | None = None,
     c[:, :placed.shape[0]] = placed.T
     out[lay.c:lay.c + N_IN * m] = c.ravel()
     out[lay.c_sq:lay.c_sq + m] = np.sum(c * c, axis=0)
+    out[lay.s_free] = 1.0 if np.all(placed[:, 6:] == 0.0) else 0.0
     return out
 
 
@@ -420,7 +424,13 @@ def features_k(state, lane, n, cst, at, inv2b2, x):
     relative error (about 1e-15 for the default width on the normalised workspace); an exponent
     rounded below 0 gives φ a little above 1, as exp_neg is right for y < 0 too. The pass is
     apart from the one over the weights so that its constants (the inputs, the polynomial) stay
-    in registers.
+    in registers. Where the constants block says ``s_free`` (every placed centre has s = 0, as
+    the orbit's do) the three s-terms, all zero for those centres, are not summed: seven
+    multiply-adds a centre (on the AMD EPYC, Zen 3, the exponents of 52 centres took 41-46 ns a
+    lane against 53-61, an ad-hoc comparison in one process). The padding and the bias unit's
+    centre sit at :data:`FAR` in every input, s included; without their s-terms their exponent
+    differs from ‖x − c‖²/(2b²) by 2 F Σ x_s/(2b²), a part in 10⁶ of it for |x_s| ≲ 10⁰, so
+    their φ stays exactly 0.
 
     Without AVX-512 (:data:`_SPLIT_FEATURES`) the exponents are one loop and φ another. Fused,
     the loop body on AVX2 is one dependent chain of ~110 cycles (ten multiply-adds, then the
@@ -433,27 +443,31 @@ def features_k(state, lane, n, cst, at, inv2b2, x):
     _wide_vectors()
     lay = network_layout(n)
     oc, ok, ophi = at + lay.c, at + lay.c_sq, lay.phi
+    s_free = cst[at + lay.s_free] != 0.0
     x0, x1, x2, x3, x4, x5, x6, x7, x8 = x
     y0 = inv2b2 * (x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3 + x4 * x4 + x5 * x5 + x6 * x6
                    + x7 * x7 + x8 * x8)
     g = -2.0 * inv2b2
     u0, u1, u2, u3, u4, u5 = g * x0, g * x1, g * x2, g * x3, g * x4, g * x5
     u6, u7, u8 = g * x6, g * x7, g * x8
+    # (s_free is loop-invariant: LLVM unswitches each loop into a six- and a nine-term one)
     if not _SPLIT_FEATURES:
         for i in range(n):
             c = oc + i
             y = (y0 + inv2b2 * cst[ok + i] + u0 * cst[c] + u1 * cst[c + n] + u2 * cst[c + 2 * n]
-                 + u3 * cst[c + 3 * n] + u4 * cst[c + 4 * n] + u5 * cst[c + 5 * n]
-                 + u6 * cst[c + 6 * n] + u7 * cst[c + 7 * n] + u8 * cst[c + 8 * n])
+                 + u3 * cst[c + 3 * n] + u4 * cst[c + 4 * n] + u5 * cst[c + 5 * n])
+            if not s_free:
+                y += u6 * cst[c + 6 * n] + u7 * cst[c + 7 * n] + u8 * cst[c + 8 * n]
             state[lane, ophi + i] = exp_neg(y)
         return
     # the same arithmetic in two loops: the exponents into the φ block, then φ in place
     for i in range(n):
         c = oc + i
-        state[lane, ophi + i] = (
-            y0 + inv2b2 * cst[ok + i] + u0 * cst[c] + u1 * cst[c + n] + u2 * cst[c + 2 * n]
-            + u3 * cst[c + 3 * n] + u4 * cst[c + 4 * n] + u5 * cst[c + 5 * n]
-            + u6 * cst[c + 6 * n] + u7 * cst[c + 7 * n] + u8 * cst[c + 8 * n])
+        y = (y0 + inv2b2 * cst[ok + i] + u0 * cst[c] + u1 * cst[c + n] + u2 * cst[c + 2 * n]
+             + u3 * cst[c + 3 * n] + u4 * cst[c + 4 * n] + u5 * cst[c + 5 * n])
+        if not s_free:
+            y += u6 * cst[c + 6 * n] + u7 * cst[c + 7 * n] + u8 * cst[c + 8 * n]
+        state[lane, ophi + i] = y
     for i in range(n):
         state[lane, ophi + i] = exp_neg(state[lane, ophi + i])
 
