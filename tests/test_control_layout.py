@@ -278,8 +278,11 @@ json.dump({k: [sorted(v), sizes[k]] for k, v in out.items()}, sys.stdout)
 def test_laws_read_only_their_packed_gains() -> None:
     """(c), run: every law in plain Python (``NUMBA_DISABLE_JIT=1``), shared code included, with
     a gains vector that records what is read, reads no slot outside ``law_gains()``: the
-    packed gains, then the constants block for a law whose controller has one (the neural
-    laws' centres), all of which the network's pass reads."""
+    packed gains, then the constants block for a law whose controller has one. Every slot of
+    the block is read: for the neural laws that is a real check (the network's pass reads each
+    centre and the ``s_free`` flag); FSMC takes its rule base as one slice to the vector's end,
+    which the recorder counts as read whole, so for it the check is only that the slice is
+    taken from ``G_CONSTANTS`` on."""
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     run = subprocess.run([sys.executable, "-c", _READS_SCRIPT], check=True, env=env,
                          timeout=300, capture_output=True, text=True)

@@ -13,9 +13,11 @@ import mpmath
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numba import njit
 
 import cyltrack as ct
 from cyltrack.control.rbf import (
+    _FAST,
     EXP_POLY,
     N_IN,
     PAD,
@@ -52,6 +54,24 @@ def test_exp_neg_on_a_dense_grid_and_its_ends() -> None:
     assert math.exp(-Y_MAX) < 3.31e-308
     for y in (np.nextafter(Y_MAX, np.inf), 745.0, 800.0, 1e300, math.inf):
         assert exp_neg(y) == 0.0
+
+
+@njit(fastmath=_FAST)
+def _exp_neg_fast_pass(y: np.ndarray, out: np.ndarray) -> None:
+    for i in range(y.shape[0]):
+        out[i] = exp_neg(y[i])
+
+
+def test_exp_neg_within_its_bound_where_the_network_runs_it() -> None:
+    """Inlined into a loop compiled with the network passes' flags (reassociation, contraction:
+    ``_FAST``), as :func:`features_k` runs it, exp_neg keeps the 5e-16 bound on the same grid
+    as the plain one."""
+    ys = np.concatenate([np.linspace(-708.0, 0.0, 7081), np.linspace(0.0, 60.0, 60001),
+                         np.linspace(60.0, Y_MAX, 2001)])
+    got = np.empty_like(ys)
+    _exp_neg_fast_pass(ys, got)
+    rel = np.abs(got - np.exp(-ys)) / np.exp(-ys)
+    assert rel.max() < 5e-16
 
 
 def test_exp_neg_plain_python_is_the_compiled_function() -> None:

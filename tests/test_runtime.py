@@ -53,6 +53,13 @@ def test_a_snapshot_restarts_where_it_stopped() -> None:
     assert a.steps == 0 and a.latency().calls == 0
     with pytest.raises(ValueError, match="asmc-nn"):
         Runtime(ct.control.make("smc"), nominal=ARM).restore(snap)
+    # the same law and state shape, other centres (no reference: the hypercube's) or gains:
+    # the weights would run on a network they were not learned on
+    for other in (Runtime(ctrl, nominal=ARM),
+                  Runtime(ct.control.make("asmc-nn", kd=(400.0, 900.0, 600.0)), nominal=ARM,
+                          reference=REF, duration=0.6)):
+        with pytest.raises(ValueError, match="other gains or constants"):
+            other.restore(snap)
 
 
 def test_update_reads_and_writes_the_interfaces_and_warns_on_the_period() -> None:

@@ -29,10 +29,11 @@ restarted from a snapshot continues exactly where it stopped).
 What a C++ ros2_control plugin would need: the law compiled ahead of time to a C symbol of the
 ABI's signature (numba's ``cfunc`` of ``LAW_SIGNATURE`` gives an address a C++
 ``ControllerInterface::update`` can call with pointers to its state, reference and command
-buffers, the packed gains and model, and the law's state array), the Python interpreter embedded
-in the controller's process to compile or load it, and the packed gains and state allocated by
-the plugin. This module is the Python side of that contract; ``examples/udp_bridge.py`` runs it
-over UDP against a simulated arm.
+buffers, the law's gains vector (``Controller.law_gains()``: the packed gains, then the
+controller's constants, such as ASMC-NN's centres) and model, and the law's state array), the
+Python interpreter embedded in the controller's process to compile or load it, and the gains
+vector and state allocated by the plugin. This module is the Python side of that contract;
+``examples/udp_bridge.py`` runs it over UDP against a simulated arm.
 """
 
 from __future__ import annotations
@@ -60,12 +61,15 @@ class PeriodWarning(RuntimeWarning):
 
 @dataclass(frozen=True)
 class Snapshot:
-    """The law's memory (a copy) and the runtime's time and step count when it was taken."""
+    """The law's memory (a copy) and the runtime's time and step count when it was taken, with
+    the gains vector it ran with (``law_gains()``: a neural law's weights only mean something
+    with the centres they were learned on)."""
 
     controller: str
     t: float
     steps: int
     state: FloatArray
+    gains: FloatArray
 
 
 @dataclass(frozen=True)
@@ -223,16 +227,28 @@ class Runtime:
 
     def snapshot(self) -> Snapshot:
         """A copy of the law's memory with the time and step count."""
-        return Snapshot(self.controller.name, self.t, self.steps, self._state[0].copy())
+        return Snapshot(self.controller.name, self.t, self.steps, self._state[0].copy(),
+                        self._gains.copy())
 
     def restore(self, snap: Snapshot) -> None:
-        """Continue from ``snap`` (taken from a runtime of the same law and gains)."""
+        """Continue from ``snap`` (taken from a runtime of the same law, gains and constants:
+        for ASMC-NN the same network, so the same ``reference`` placing its centres)."""
         if not isinstance(snap, Snapshot):
             raise ValueError(f"snap: expected a Snapshot, got {type(snap).__name__}")
         if snap.controller != self.controller.name or snap.state.shape != self._state0.shape:
             raise ValueError(f"snap: taken from {snap.controller!r} with state of shape "
                              f"{snap.state.shape}, this runtime runs "
                              f"{self.controller.name!r} with {self._state0.shape}")
+        if snap.gains.shape != self._gains.shape or not np.array_equal(snap.gains, self._gains,
+                                                                       equal_nan=True):
+            diff = (np.flatnonzero(snap.gains != self._gains)
+                    if snap.gains.shape == self._gains.shape else None)
+            raise ValueError(f"snap: taken with other gains or constants than this runtime's "
+                             f"{self.controller.name!r} (law_gains(): the packed gains, then "
+                             f"e.g. a network's centres"
+                             + (f"; they differ from index {int(diff[0])}" if diff is not None
+                                and diff.size else "") + "): restore into a runtime built "
+                             "with the same gains and reference")
         self._state[0] = snap.state
         self.t = snap.t
         self.steps = snap.steps

@@ -257,7 +257,7 @@ class Controller:
         followed by :meth:`constants` when there are any."""
         packed = self.gains.pack()
         extra = np.asarray(self.constants(), dtype=np.float64)
-        return np.ascontiguousarray(np.concatenate([packed, extra])) if extra.size else packed
+        return np.concatenate([packed, extra]) if extra.size else packed
 
     def for_run(self, t: FloatArray, q_d: FloatArray, qd_d: FloatArray,
                 nominal: Any = None) -> Controller:

@@ -103,8 +103,8 @@ __all__ = [
     "FZ_AND",
     "FZ_N",
     "FZ_PEAKS",
-    "FuzzyRuleBase",
     "SET_NAMES_7",
+    "FuzzyRuleBase",
     "diagonal_table",
     "fuzzy_switch",
     "infer",
@@ -118,11 +118,14 @@ FZ_N, FZ_AND, FZ_ACC = 0, 1, 2
 FZ_PEAKS = 3
 
 
-@njit(cache=True)
-def rule_base_size(n):
-    """The length of a packed rule base with ``n`` sets per variable (the layout above; compiled,
-    for a law that checks the rule base it is given: :func:`packed_size` validates n first)."""
+def _rule_base_length(n: int) -> int:
     return FZ_PEAKS + 2 * n + n * n
+
+
+#: the length of a packed rule base with ``n`` sets per variable (the layout above), compiled:
+#: for a law that checks the rule base it is given (:func:`packed_size` is the validated,
+#: plain-Python twin)
+rule_base_size = njit(cache=True)(_rule_base_length)
 
 #: Names of the 7 sets, index 0 … 6.
 SET_NAMES_7 = ("NB", "NM", "NS", "ZE", "PS", "PM", "PB")
@@ -138,7 +141,7 @@ def _check_n(name: str, n: object, least: int) -> int:
 
 def packed_size(n_sets: int) -> int:
     """Length of the packed array for ``n_sets`` sets per variable: 3 + 2n + n²."""
-    return int(rule_base_size(_check_n("n_sets", n_sets, 2)))
+    return _rule_base_length(_check_n("n_sets", n_sets, 2))
 
 
 def uniform_peaks(n_sets: int) -> FloatArray:

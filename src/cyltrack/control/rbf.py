@@ -12,12 +12,13 @@ learns is its row of the law's state: W, output-major, W[i, j] at j m + i, and �
 (m the stored centre count). The centres are constants every lane shares, so they are stored
 once, after the packed gains (``Controller.law_gains()``, :func:`nn_constants`),
 coordinate-major, c_i[k] at k m + i: every loop runs over the centres with unit stride and
-vectorises, and a group of lanes reads one copy of them (a copy per lane, 3.7 KB at 50 centres,
-was most of what a 64-lane group moved through the cache each period). The blocks are placed
-by :class:`NetworkLayout`. The bias unit, when there is one, is stored centre n_c (the first
-after the real ones, the centres rounded up to ``padded(n_c + 1)``): its centre sits at
-:data:`FAR` like the padding, and its φ is set after the feature pass (1, or the Gaussian in s
-alone), so it takes the same update as every other weight.
+vectorises, and a group of lanes reads one copy of them (a copy per lane, 4.2 KB at 50 centres
+with their squared norms, was most of what a 64-lane group moved through the cache each
+period). The blocks are placed by :class:`NetworkLayout`. The bias unit, when there is one, is
+stored centre n_c (the first after the real ones, the centres rounded up to
+``padded(n_c + 1)``): its centre sits at :data:`FAR` like the padding, and its φ is set after
+the feature pass (1, or the Gaussian in s alone), so it takes the same update as every other
+weight.
 Per period and lane, :func:`network_lanes` forms the inputs, then one pass over the centres
 gives φ (:func:`features_k`) and one over the weights gives τ_NN and the updated W
 (:func:`adapt_k`). These two are compiled with reassociation and fused multiply-add allowed
@@ -346,8 +347,8 @@ def exp_neg(y):
     # operations is five deep instead of Horner's eleven. A lane's feature pass is only 13
     # vectors long on AVX2, short enough that the chain's latency, not the arithmetic, bounded
     # it: on the AMD EPYC (Zen 3) the passes took 153-161 ns a lane and period against 173-176
-    # with Horner (an ad-hoc comparison in one process), at one more multiplication and a
-    # relative error of at most 4.3e-16 against 2.2e-16 (tests/test_rbf.py)
+    # with Horner (an ad-hoc comparison in one process), at three more multiplications (the
+    # powers of x) and a relative error of at most 4.3e-16 against 2.2e-16 (tests/test_rbf.py)
     c = EXP_POLY
     x2 = x * x
     x4 = x2 * x2
@@ -428,9 +429,9 @@ def features_k(state, lane, n, cst, at, inv2b2, x):
     the orbit's do) the three s-terms, all zero for those centres, are not summed: seven
     multiply-adds a centre (on the AMD EPYC, Zen 3, the exponents of 52 centres took 41-46 ns a
     lane against 53-61, an ad-hoc comparison in one process). The padding and the bias unit's
-    centre sit at :data:`FAR` in every input, s included; without their s-terms their exponent
-    differs from ‖x − c‖²/(2b²) by 2 F Σ x_s/(2b²), a part in 10⁶ of it for |x_s| ≲ 10⁰, so
-    their φ stays exactly 0.
+    centre sit at :data:`FAR` (F) in every input, s included; without their s-terms their
+    exponent is (Σ_{k≤6} (x_k − F)² + 3F² + ‖x_s‖²)/(2b²) ≥ 3F²/(2b²), beyond :data:`Y_MAX`
+    for any input and any width b below 4e4, so their φ stays exactly 0.
 
     Without AVX-512 (:data:`_SPLIT_FEATURES`) the exponents are one loop and φ another. Fused,
     the loop body on AVX2 is one dependent chain of ~110 cycles (ten multiply-adds, then the
@@ -450,7 +451,9 @@ def features_k(state, lane, n, cst, at, inv2b2, x):
     g = -2.0 * inv2b2
     u0, u1, u2, u3, u4, u5 = g * x0, g * x1, g * x2, g * x3, g * x4, g * x5
     u6, u7, u8 = g * x6, g * x7, g * x8
-    # (s_free is loop-invariant: LLVM unswitches each loop into a six- and a nine-term one)
+    # s_free is loop-invariant, so LLVM unswitches each loop into a seven- and a ten-term one:
+    # the loop with this test took as long as one written without the s-terms (45.6 against
+    # 45.7 ns a lane, AMD EPYC, an ad-hoc comparison)
     if not _SPLIT_FEATURES:
         for i in range(n):
             c = oc + i
@@ -572,7 +575,6 @@ def network_lanes(state, lay, cst, at, sc, q, qd, dt, gamma, sigma, kappa, bias_
         tau_out[2, lane] += t3
         diag[3, lane], diag[4, lane], diag[5, lane] = t1, t2, t3
         diag[6, lane] = math.sqrt(w2)
-
 
 
 @njit(cache=True)
