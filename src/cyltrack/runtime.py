@@ -239,16 +239,14 @@ class Runtime:
             raise ValueError(f"snap: taken from {snap.controller!r} with state of shape "
                              f"{snap.state.shape}, this runtime runs "
                              f"{self.controller.name!r} with {self._state0.shape}")
-        if snap.gains.shape != self._gains.shape or not np.array_equal(snap.gains, self._gains,
-                                                                       equal_nan=True):
-            diff = (np.flatnonzero(snap.gains != self._gains)
-                    if snap.gains.shape == self._gains.shape else None)
-            raise ValueError(f"snap: taken with other gains or constants than this runtime's "
-                             f"{self.controller.name!r} (law_gains(): the packed gains, then "
-                             f"e.g. a network's centres"
-                             + (f"; they differ from index {int(diff[0])}" if diff is not None
-                                and diff.size else "") + "): restore into a runtime built "
-                             "with the same gains and reference")
+        n_g = self.controller.gains.packed_size()
+        for part, what in ((slice(0, n_g), "its gains"),
+                           (slice(n_g, None), "its constants (a network's centres: another "
+                                              "reference?)")):
+            if not np.array_equal(snap.gains[part], self._gains[part], equal_nan=True):
+                raise ValueError(f"snap: taken with other gains or constants than this "
+                                 f"runtime's {self.controller.name!r}: {what} differ; restore "
+                                 f"into a runtime built with the same gains and reference")
         self._state[0] = snap.state
         self.t = snap.t
         self.steps = snap.steps

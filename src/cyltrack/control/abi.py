@@ -123,6 +123,18 @@ def _fixed_tuple_compiled(a: Any, n: Any) -> Any:
     return impl
 
 
+@njit(cache=True)
+def require_constants(gains: Any, at: int, n: int) -> None:
+    """Raise unless ``gains`` holds ``n`` constants from ``at`` (a law's ``G_CONSTANTS``, the
+    packed gains' length) on: a law with constants called with ``Gains.pack()`` alone, instead
+    of ``Controller.law_gains()``, stops here rather than reading past the vector's end."""
+    if gains.shape[0] < at + n:
+        raise ValueError("the law's gains vector ends before its constants (a network's "
+                         "centres, a rule base): call the law with Controller.law_gains(), the "
+                         "packed gains followed by Controller.constants(), not Gains.pack() "
+                         "alone")
+
+
 @njit(cache=True, inline="always")
 def triple(a: Any, i: int) -> tuple[float, float, float]:
     """(a[i], a[i + 1], a[i + 2]): a per-joint gain at offset ``i`` of the packed gains, read

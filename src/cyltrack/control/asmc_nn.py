@@ -137,13 +137,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from cyltrack.control.abi import compile_law, triple
+from cyltrack.control.abi import compile_law, require_constants, triple
 from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.rbf import (
     N_IN,
     NN_DIAG,
     SCALES_FIELDS,
-    check_constants,
     covering_radius,
     network_lanes,
     network_layout,
@@ -216,7 +215,7 @@ def asmc_nn_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, di
     n = int(gains[G_N_CENTRES])
     bias = int(gains[G_BIAS])
     lay = network_layout(padded(n + 1 if bias > 0 else n))
-    check_constants(gains, G_CONSTANTS, lay)
+    require_constants(gains, G_CONSTANTS, lay.n_const)
     rob = int(gains[G_ROBUST])
     sc = network_scales(gains, G_SCALES)
     # the SMC part for every lane (the same code as smc, vectorised across lanes): τ_m + K_D s +

@@ -21,12 +21,11 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from cyltrack.control.abi import compile_law, triple
+from cyltrack.control.abi import compile_law, require_constants, triple
 from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.rbf import (
     NN_DIAG,
     SCALES_FIELDS,
-    check_constants,
     network_lanes,
     network_layout,
     network_scales,
@@ -72,7 +71,7 @@ G_CONSTANTS = ASMCNNPaperGains.packed_size()
 @compile_law
 def asmc_nn_paper_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag):
     lay = network_layout(padded(int(gains[G_N_CENTRES])))
-    check_constants(gains, G_CONSTANTS, lay)
+    require_constants(gains, G_CONSTANTS, lay.n_const)
     sc = network_scales(gains, G_SCALES)
     # the printed SMC part for every lane (smc-paper's own code), then each lane's network on top
     smc_paper_lanes(q, qd, q_d, qd_d, qdd_d, gains, G_SMC_PAPER, model, tau_out, diag)

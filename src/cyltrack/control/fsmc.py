@@ -79,7 +79,7 @@ import numpy as np
 from numba import njit
 
 from cyltrack.control import sampled
-from cyltrack.control.abi import compile_law
+from cyltrack.control.abi import compile_law, require_constants
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.fuzzy import FZ_N, FuzzyRuleBase, fuzzy_switch, rule_base_size
 from cyltrack.control.sliding import DISCRETISATIONS, HOLDS, hold_lane, sliding_terms
@@ -175,11 +175,9 @@ def fsmc_law(t, dt, q, qd, q_d, qd_d, qdd_d, gains, model, state, tau_out, diag)
     a = dt / (gains[G_TF] + dt)
     implicit = int(gains[G_DISCRETISATION]) == 1
     hold = int(gains[G_HOLD]) == 1
+    require_constants(gains, G_CONSTANTS, FZ_N + 1)  # the rule base's size, then all of it
     rules = gains[G_CONSTANTS:]
-    if rules.shape[0] <= FZ_N or rules.shape[0] < rule_base_size(int(rules[FZ_N])):
-        raise ValueError("fsmc: its gains vector ends before the rule base: call the law with "
-                         "Controller.law_gains() (the packed gains followed by the rule base), "
-                         "not Gains.pack() alone")
+    require_constants(gains, G_CONSTANTS, rule_base_size(int(rules[FZ_N])))
     for lane in range(q.shape[1]):
         s1, s2, s3, m1, m2, m3 = sliding_terms(model, gains, G_LAM, q, qd, lane, q_d, qd_d,
                                                qdd_d, False)

@@ -453,7 +453,10 @@ def features_k(state, lane, n, cst, at, inv2b2, x):
     u6, u7, u8 = g * x6, g * x7, g * x8
     # s_free is loop-invariant, so LLVM unswitches each loop into a seven- and a ten-term one:
     # the loop with this test took as long as one written without the s-terms (45.6 against
-    # 45.7 ns a lane, AMD EPYC, an ad-hoc comparison)
+    # 45.7 ns a lane, AMD EPYC, an ad-hoc comparison). The exponent is written out in both
+    # loops on purpose: as one inlined helper (tried) the same bits came out, but the function
+    # compiled to half the ymm instructions and bench_network's passes took 192-193 ns a lane
+    # against 145-184 written out, alternated runs
     if not _SPLIT_FEATURES:
         for i in range(n):
             c = oc + i
@@ -534,7 +537,7 @@ def network_lanes(state, lay, cst, at, sc, q, qd, dt, gamma, sigma, kappa, bias_
     """τ += τ_NN for every lane, with s read from diag[0:3], where the sliding-mode pass left
     it; τ_NN into diag[3:6] and ‖W‖_F after the update into diag[6]. ``lay`` is the networks'
     :class:`NetworkLayout`, their shared constants block at ``cst[at:]`` (the law's gains, the
-    block's offset, checked by :func:`check_constants`), ``gamma`` the adaptation gains Γ
+    block's offset, checked by ``abi.require_constants``), ``gamma`` the adaptation gains Γ
     (3-tuple), ``bias_at`` the stored index of the bias unit, or −1 for none; its φ is
     exp(−‖s/s_s‖²/(2b²)) if ``bias_gated``, else 1. The update, per output j, is
 
@@ -575,15 +578,3 @@ def network_lanes(state, lay, cst, at, sc, q, qd, dt, gamma, sigma, kappa, bias_
         tau_out[2, lane] += t3
         diag[3, lane], diag[4, lane], diag[5, lane] = t1, t2, t3
         diag[6, lane] = math.sqrt(w2)
-
-
-@njit(cache=True)
-def check_constants(gains, at, lay):
-    """Raise unless the law's ``gains`` vector holds the network's constants block (``lay``) at
-    ``at``, the packed gains' length: a neural law called with ``Gains.pack()`` alone, instead
-    of ``Controller.law_gains()``, stops here rather than reading centres past the vector's
-    end."""
-    if gains.shape[0] < at + lay.n_const:
-        raise ValueError("a neural law's gains vector ends before its network's centres: call "
-                         "the law with Controller.law_gains() (the packed gains followed by "
-                         "the network's constants), not Gains.pack() alone")
