@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/bench_network.py [--repeat 30]``. Times ``features_k`` + ``adapt_k``
 (``cyltrack.control.rbf``) per lane and period over the package's lanes a group
-(``cyltrack.sim.engine.LANES``), the default network (50 centres), in five comparisons, each
+(``cyltrack.sim.engine.LANES``), the default network (50 centres), in six comparisons, each
 pair interleaved in one process and the best of ``--repeat`` kept (this machine's load swings
 ±20 % between runs; interleaving makes both sides see the same):
 
@@ -14,6 +14,8 @@ pair interleaved in one process and the best of ``--repeat`` kept (this machine'
   per lane (as the lane's state held them before), both on a cache line;
 - the centres' s-coordinates 0, as the orbit places them (the default: the pass skips those
   three terms), against the hypercube's, all nine summed;
+- the constants block on a cache line against 8 bytes past one, where ``law_gains()`` puts it
+  for asmc-nn (41 packed gains before it);
 - the feature pass as shipped (marked for 512-bit vectors) against the same loop written here
   without the mark (LLVM's default width for this CPU), both on a cache line.
 
@@ -76,13 +78,15 @@ def _runner(features: Callable[..., None]) -> Callable[..., None]:
     return run  # type: ignore[no-any-return]
 
 
-def lane_state(m: int, offset_bytes: int, per_lane: bool = False, s_free: bool = True
-               ) -> tuple[np.ndarray, np.ndarray, int]:
+def lane_state(m: int, offset_bytes: int, per_lane: bool = False, s_free: bool = True,
+               constants_offset: int = 0) -> tuple[np.ndarray, np.ndarray, int]:
     """LANES rows of the default network's state stored with m centres (m a multiple of 4,
     ≥ 50), starting ``offset_bytes`` past a cache line, and its constants (the centres): one
     row the lanes share, as the package stores them, or with ``per_lane`` a copy per lane, as
     it did before; the centres' s-coordinates 0, as the orbit places them (the default), or
-    with ``s_free=False`` the hypercube's; returns (state, constants, m)."""
+    with ``s_free=False`` the hypercube's; the constants ``constants_offset`` doubles past a
+    cache line (``law_gains()`` puts them after the packed gains, 41 doubles for asmc-nn);
+    returns (state, constants, m)."""
     placed = rbf_centres(N_CENTRES, 0)
     if s_free:
         placed = placed.copy()
@@ -103,7 +107,8 @@ def lane_state(m: int, offset_bytes: int, per_lane: bool = False, s_free: bool =
     state = buf[0, k:].reshape(LANES, one.shape[0])
     state[...] = one
     assert state.ctypes.data % CACHE_LINE == offset_bytes
-    rows = aligned_rows(LANES if per_lane else 1, cst.shape[0])
+    rows = aligned_rows(LANES if per_lane else 1, constants_offset + cst.shape[0])[
+        :, constants_offset:]
     rows[...] = cst
     return state, rows, m
 
@@ -143,6 +148,10 @@ def main() -> None:
             {"0, as on the orbit (the default)": (shipped, *lane_state(m, 0)),
              "the hypercube's (nine terms)": (shipped, *lane_state(m, 0, s_free=False))},
             a.repeat)
+    compare(f"the constants' alignment ({m} stored)",
+            {"on a cache line": (shipped, *lane_state(m, 0)),
+             "8 bytes past one (asmc-nn's: 41 gains before)":
+                 (shipped, *lane_state(m, 0, constants_offset=41))}, a.repeat)
     compare(f"vector width of the feature pass ({m} stored centres, on a cache line)",
             {"marked for 512 bits (shipped)": (shipped, *lane_state(m, 0)),
              "unmarked (LLVM's default)": (unmarked, *lane_state(m, 0))}, a.repeat)

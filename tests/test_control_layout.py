@@ -95,7 +95,8 @@ def test_unknown_field_offset_is_rejected_by_name() -> None:
 def test_module_offsets_are_those_of_their_dataclass() -> None:
     """(a) Every ``G_<FIELD>`` of a law module is that field's offset in the module's own gains
     dataclass, every ``G_<GROUP>`` the offsets of ``<GROUP>_FIELDS`` there, ``G_CONSTANTS`` the
-    packed gains' length (where ``Controller.constants()`` start in ``law_gains()``); modules
+    packed gains' length rounded up to a cache line of 8 doubles (where ``Controller.constants()``
+    start in ``law_gains()``); modules
     without a gains dataclass define no offsets (they take them from their caller)."""
     law_gains = _law_gains()
     groups = _field_groups()
@@ -109,8 +110,10 @@ def test_module_offsets_are_those_of_their_dataclass() -> None:
         layout, size = _layout(gtype)
         for k, v in consts.items():
             if k == "G_CONSTANTS":  # where the controller's constants follow the packed gains
-                if v != size:
-                    wrong.append(f"{mod_name}.{k} = {v}, the packed gains end at {size}")
+                line = -(-size // 8) * 8  # the next cache line of doubles
+                if v != line:
+                    wrong.append(f"{mod_name}.{k} = {v}, the packed gains end at {size}, the "
+                                 f"next cache line at {line}")
             elif isinstance(v, int) and not isinstance(v, bool):
                 field = k[2:].lower()
                 if field not in layout:
@@ -291,11 +294,30 @@ def test_laws_read_only_their_packed_gains() -> None:
     for name, (seen, size) in reads.items():
         packed = REGISTRY[name].gains_type.packed_size()
         n_const = REGISTRY[name]().constants().shape[0]
-        assert size == packed + n_const, (name, size, packed, n_const)
+        at = -(-packed // 8) * 8 if n_const else packed  # the constants from a cache line on
+        assert size == at + n_const, (name, size, packed, n_const)
         assert seen and min(seen) >= 0 and max(seen) < size, (name, seen, size)
-        assert set(range(packed, size)) <= set(seen), name  # the constants, every one read
+        assert set(range(at, size)) <= set(seen), name  # the constants, every one read
+        assert not set(range(packed, at)) & set(seen), name  # the padding, never
     assert {n for n in REGISTRY if REGISTRY[n]().constants().size} == {
         "asmc-nn", "asmc-nn-paper", "fsmc"}
+
+
+def test_law_gains_put_the_constants_on_a_cache_line() -> None:
+    """``law_gains()``: the packed gains, zeros to the next cache line, then the constants, the
+    vector itself starting on a cache line (so the constants do too); a law without constants
+    gets ``pack()`` as it is."""
+    for name in REGISTRY:
+        ctrl = REGISTRY[name]()
+        g, packed, cst = ctrl.law_gains(), ctrl.gains.pack(), ctrl.constants()
+        if not cst.size:
+            np.testing.assert_array_equal(g, packed)
+            continue
+        at = -(-packed.shape[0] // 8) * 8
+        assert g.ctypes.data % 64 == 0 and g[at:].ctypes.data % 64 == 0, name
+        np.testing.assert_array_equal(g[:packed.shape[0]], packed)
+        assert np.all(g[packed.shape[0]:at] == 0.0), name
+        np.testing.assert_array_equal(g[at:], cst)
 
 
 def test_a_law_without_its_constants_raises() -> None:

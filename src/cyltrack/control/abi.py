@@ -20,7 +20,8 @@ q, qd     (3, L)      measured joint positions and velocities [θ1 rad, q2 m, q3
 q_d …     (3,)        desired position, velocity, acceleration at t (shared by the lanes)
 gains     (n_g,)      the law's gains, packed by its frozen gains dataclass (``Gains.pack()``;
                       a law reads them at offsets derived from the fields, ``Gains.offsets``),
-                      then the constants its controller derives, shared by the lanes
+                      then, from the next cache line, the constants its controller derives,
+                      shared by the lanes
                       (``Controller.constants()``: ASMC-NN's centres, FSMC's rule base); the
                       whole vector is ``Controller.law_gains()``
 model     (14,)       the controller's *nominal* arm, ``ArmParameters.pack()`` (never the plant)
@@ -43,6 +44,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 from numba import njit, types
 from numba.core.compiler_lock import global_compiler_lock
 from numba.core.dispatcher import Dispatcher
@@ -123,10 +125,31 @@ def _fixed_tuple_compiled(a: Any, n: Any) -> Any:
     return impl
 
 
+#: bytes of a cache line, and the doubles in one
+CACHE_LINE = 64
+_LINE = CACHE_LINE // 8
+
+
+def constants_at(n_g: int) -> int:
+    """Where a law's constants start in ``Controller.law_gains()`` after ``n_g`` packed gains
+    (its ``G_CONSTANTS``): ``n_g`` rounded up to a whole cache line of doubles, which
+    ``law_gains()`` allocates on a cache line, so the constants start on one too. Unaligned
+    after asmc-nn's 41 gains, the network's passes took 2-6 % longer (``python
+    benchmarks/bench_network.py``, the constants' alignment)."""
+    return -(-int(n_g) // _LINE) * _LINE
+
+
+def aligned_vector(n: int) -> Any:
+    """An uninitialised float64 vector of length ``n`` whose data starts on a cache line."""
+    buf = np.empty(n + _LINE)
+    k = ((-buf.ctypes.data) % CACHE_LINE) // 8
+    return buf[k:k + n]
+
+
 @njit(cache=True)
 def require_constants(gains: Any, at: int, n: int) -> None:
-    """Raise unless ``gains`` holds ``n`` constants from ``at`` (a law's ``G_CONSTANTS``, the
-    packed gains' length) on: a law with constants called with ``Gains.pack()`` alone, instead
+    """Raise unless ``gains`` holds ``n`` constants from ``at`` (a law's ``G_CONSTANTS``,
+    :func:`constants_at`) on: a law with constants called with ``Gains.pack()`` alone, instead
     of ``Controller.law_gains()``, stops here rather than reading past the vector's end."""
     if gains.shape[0] < at + n:
         raise ValueError("the law's gains vector ends before its constants (a network's "

@@ -137,7 +137,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from cyltrack.control.abi import compile_law, require_constants, triple
+from cyltrack.control.abi import compile_law, constants_at, require_constants, triple
 from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.rbf import (
     N_IN,
@@ -207,7 +207,7 @@ G_GAMMA, G_N_CENTRES, G_ROBUST, G_KAPPA, G_SIGMA, G_W_MAX, G_BIAS = ASMCNNGains.
 G_SMC = ASMCNNGains.offsets(*SMC_FIELDS)
 G_SCALES = ASMCNNGains.offsets(*SCALES_FIELDS)
 #: where the network's constants (its centres: rbf.nn_constants) start in ``law_gains()``
-G_CONSTANTS = ASMCNNGains.packed_size()
+G_CONSTANTS = constants_at(ASMCNNGains.packed_size())
 
 
 @compile_law

@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from cyltrack.control.abi import compile_law, require_constants, triple
+from cyltrack.control.abi import compile_law, constants_at, require_constants, triple
 from cyltrack.control.base import Gains, SwitchingController, Triple
 from cyltrack.control.rbf import (
     NN_DIAG,
@@ -65,7 +65,7 @@ G_GAMMA, G_N_CENTRES = ASMCNNPaperGains.offsets("gamma", "n_centres")
 G_SMC_PAPER = ASMCNNPaperGains.offsets(*SMC_PAPER_FIELDS)
 G_SCALES = ASMCNNPaperGains.offsets(*SCALES_FIELDS)
 #: where the network's constants (its centres: rbf.nn_constants) start in ``law_gains()``
-G_CONSTANTS = ASMCNNPaperGains.packed_size()
+G_CONSTANTS = constants_at(ASMCNNPaperGains.packed_size())
 
 
 @compile_law

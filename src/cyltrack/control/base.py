@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from cyltrack.control.abi import abi_compiled
+from cyltrack.control.abi import abi_compiled, aligned_vector, constants_at
 from cyltrack.model.params import ArmParameters
 from cyltrack.validation import ArgumentTypeError, FloatArray, within
 
@@ -254,10 +254,19 @@ class Controller:
 
     def law_gains(self) -> FloatArray:
         """The gains vector the law is called with (``gains`` of the ABI): ``gains.pack()``,
-        followed by :meth:`constants` when there are any."""
+        then, when there are any, :meth:`constants` from the next cache line on
+        (:func:`~cyltrack.control.abi.constants_at`; the padding is 0), in a vector that starts
+        on a cache line."""
         packed = self.gains.pack()
         extra = np.asarray(self.constants(), dtype=np.float64)
-        return np.concatenate([packed, extra]) if extra.size else packed
+        if not extra.size:
+            return packed
+        at = constants_at(packed.shape[0])
+        out = aligned_vector(at + extra.shape[0])
+        out[:packed.shape[0]] = packed
+        out[packed.shape[0]:at] = 0.0
+        out[at:] = extra
+        return out
 
     def for_run(self, t: FloatArray, q_d: FloatArray, qd_d: FloatArray,
                 nominal: Any = None) -> Controller:

@@ -79,7 +79,7 @@ import numpy as np
 from numba import njit
 
 from cyltrack.control import sampled
-from cyltrack.control.abi import compile_law, require_constants
+from cyltrack.control.abi import compile_law, constants_at, require_constants
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.fuzzy import FZ_N, FuzzyRuleBase, fuzzy_switch, rule_base_size
 from cyltrack.control.sliding import DISCRETISATIONS, HOLDS, hold_lane, sliding_terms
@@ -111,7 +111,7 @@ class FSMCGains(Gains):
 
 
 #: where the rule base (FuzzyRuleBase.pack()) starts in ``law_gains()``
-G_CONSTANTS = FSMCGains.packed_size()
+G_CONSTANTS = constants_at(FSMCGains.packed_size())
 G_LAM, G_KD, G_K, G_PHI_S, G_PHI_SD, G_TF, G_DISCRETISATION, G_HOLD = FSMCGains.offsets(
     "lam", "kd", "k", "phi_s", "phi_sd", "tf", "discretisation", "hold")
 

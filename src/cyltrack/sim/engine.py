@@ -57,7 +57,7 @@ from typing import Any
 import numpy as np
 from numba import njit, prange, types
 
-from cyltrack.control.abi import LAW_TYPE, compiled_to
+from cyltrack.control.abi import CACHE_LINE, LAW_TYPE, compiled_to
 from cyltrack.model.dynamics import accel_s
 from cyltrack.model.params import P_COUL, P_SIZE
 
@@ -71,8 +71,6 @@ from cyltrack.model.params import P_COUL, P_SIZE
 #: the centres are stored once for the group, in the law's gains: rbf.nn_constants).
 LANES = 64
 
-#: bytes of a cache line: :func:`aligned_rows` starts a law's state on one
-CACHE_LINE = 64
 
 #: reason codes in a ``status`` row
 REASONS = {

@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike
 
 import cyltrack
 from cyltrack import validation as v
+from cyltrack.control.abi import aligned_vector
 from cyltrack.control.base import Controller
 from cyltrack.control.sampled import check_before_run
 from cyltrack.model.arm import CylindricalArm
@@ -26,7 +27,6 @@ from cyltrack.sim.disturbance import (
     sample_disturbances,
 )
 from cyltrack.sim.engine import (
-    CACHE_LINE,
     LIM_CMD,
     LIM_CS,
     LIM_JHI,
@@ -396,13 +396,11 @@ def simulate(plant: CylindricalArm, controller: Controller, reference: Any, dura
 
 
 def aligned_state(cols: int) -> FloatArray:
-    """A (1, cols) float64 array starting on a :data:`~cyltrack.sim.engine.CACHE_LINE`
-    boundary, as :func:`~cyltrack.sim.engine.aligned_rows` makes a batch's (which is compiled
-    for the batch's literal lane count: calling it from here compiled a second copy)."""
-    per = CACHE_LINE // 8
-    buf = np.empty(cols + per)
-    k = ((-buf.ctypes.data) % CACHE_LINE) // 8
-    return buf[k:k + cols].reshape((1, cols))
+    """A (1, cols) float64 array starting on a cache line
+    (:func:`~cyltrack.control.abi.aligned_vector`), as :func:`~cyltrack.sim.engine.aligned_rows`
+    makes a batch's (which is compiled for the batch's literal lane count: calling it from here
+    compiled a second copy)."""
+    return aligned_vector(cols).reshape((1, cols))
 
 
 def run_prepared(plant: CylindricalArm, controller: Controller, nominal: CylindricalArm,
