@@ -160,7 +160,8 @@ def accel_s(p: np.ndarray, q3: float, v1: float, v2: float, v3: float, u1: float
 
     M and C depend on q3 alone, so that is the only position needed. This is the single
     implementation of the forward dynamics: the array kernel below and the simulation engine's
-    RK4 (:func:`cyltrack.sim.engine.rk4_step`, for every lane) call it. ``p`` is the packed
+    RK4 (:func:`cyltrack.sim.engine.rk4_step`, and its stages over the lanes in
+    :func:`cyltrack.sim.engine.rk4_lanes`) call it. ``p`` is the packed
     parameter array or a tuple of its values (what the engine reads from a lane);
     ``coulomb=False`` as in :func:`friction_s`.
     """

@@ -44,9 +44,9 @@ The lanes' state is a *bank* ``S``: one flat array of :data:`NROWS` rows of L (r
 r·L + l): the packed plant parameters (rows ``ROW_P`` + the ``P_*`` layout of
 :mod:`cyltrack.model.params`), the state θ1, q2, q3, θ̇1, q̇2, q̇3 (``ROW_X``), the held input
 (``ROW_U``: applied torque plus disturbance), the applied torque (``ROW_T``), the metric sums
-(``ROW_ACC``), the lane's limits (``ROW_LIM``, the ``LIM_*`` layout) and its joint-limit events
-(``ROW_EV``). Rows a constant L apart let LLVM prove them disjoint, so the lane loops vectorise
-without run-time alias checks.
+(``ROW_ACC``), the lane's limits (``ROW_LIM``, the ``LIM_*`` layout), its joint-limit events
+(``ROW_EV``) and the RK4 stages' scratch (``ROW_K``). Rows a constant L apart let LLVM prove
+them disjoint, so the lane loops vectorise without run-time alias checks.
 """
 
 from __future__ import annotations
@@ -108,7 +108,11 @@ ROW_EV = ROW_LIM + NLIM
 #: a joint's event sums (``out_events[i, j]``): first sample outside its limits (−1: none), the
 #: deepest excursion beyond them (rad, m), the samples outside
 EV_FIRST, EV_DEPTH, EV_COUNT = range(3)
-NROWS = ROW_EV + 9
+#: the staged RK4's scratch (:func:`rk4_lanes`): a stage's velocity (3) and q3, and the running
+#: sums of the stages' velocities and accelerations (3 each)
+ROW_K = ROW_EV + 9
+K_V, K_Z, K_SX, K_SV = 0, 3, 4, 7
+NROWS = ROW_K + 10
 
 if P_SIZE != 14:  # pragma: no cover - _plant below reads the 14 packed parameters by position
     raise ImportError(f"cyltrack.sim.engine: _plant reads 14 packed parameters, P_SIZE = {P_SIZE}")
@@ -269,13 +273,65 @@ def has_end_stops(S, L):
 
 
 @njit(cache=True, inline="always")
-def _rk4_lane(S, L, lane, h):
-    # without Coulomb friction: inlined, so that the loop over the lanes vectorises
-    X = ROW_X * L + lane
+def _accel_lane(S, L, lane, z, w1, w2, w3):
+    # q̈ of the lane's plant at q3 = z, velocity w, under its held input (no Coulomb friction)
     U = ROW_U * L + lane
-    (S[X], S[X + L], S[X + 2 * L], S[X + 3 * L], S[X + 4 * L], S[X + 5 * L]) = rk4_step(
-        _plant(S, L, lane), S[X], S[X + L], S[X + 2 * L], S[X + 3 * L], S[X + 4 * L],
-        S[X + 5 * L], S[U], S[U + L], S[U + 2 * L], h, False)
+    return accel_s(_plant(S, L, lane), z, w1, w2, w3, S[U], S[U + L], S[U + 2 * L], False)
+
+
+@njit(cache=True, inline="always")
+def _stage_first(S, L, lane, hh):
+    # RK4's first stage: a = q̈(x, v), the second stage's velocity b = v + hh a and q3 + hh v3;
+    # the sums start as v + 2b and a
+    X = ROW_X * L + lane
+    K = ROW_K * L + lane
+    v1, v2, v3 = S[X + 3 * L], S[X + 4 * L], S[X + 5 * L]
+    a1, a2, a3 = _accel_lane(S, L, lane, S[X + 2 * L], v1, v2, v3)
+    b1, b2, b3 = v1 + hh * a1, v2 + hh * a2, v3 + hh * a3
+    S[K + K_V * L], S[K + (K_V + 1) * L], S[K + (K_V + 2) * L] = b1, b2, b3
+    S[K + K_Z * L] = S[X + 2 * L] + hh * v3
+    S[K + K_SX * L] = v1 + 2.0 * b1
+    S[K + (K_SX + 1) * L] = v2 + 2.0 * b2
+    S[K + (K_SX + 2) * L] = v3 + 2.0 * b3
+    S[K + K_SV * L], S[K + (K_SV + 1) * L], S[K + (K_SV + 2) * L] = a1, a2, a3
+
+
+@njit(cache=True, inline="always")
+def _stage_mid(S, L, lane, c, w):
+    # the second (c = h/2, w = 2) or third (c = h, w = 1) stage: the acceleration at the
+    # stored velocity and q3; the next stage's velocity v + c·q̈ and q3 + c·(this velocity's
+    # third); the sums += w·(next velocity) and 2·q̈
+    X = ROW_X * L + lane
+    K = ROW_K * L + lane
+    w1, w2, w3 = S[K + K_V * L], S[K + (K_V + 1) * L], S[K + (K_V + 2) * L]
+    a1, a2, a3 = _accel_lane(S, L, lane, S[K + K_Z * L], w1, w2, w3)
+    n1 = S[X + 3 * L] + c * a1
+    n2 = S[X + 4 * L] + c * a2
+    n3 = S[X + 5 * L] + c * a3
+    S[K + K_V * L], S[K + (K_V + 1) * L], S[K + (K_V + 2) * L] = n1, n2, n3
+    S[K + K_Z * L] = S[X + 2 * L] + c * w3
+    S[K + K_SX * L] = S[K + K_SX * L] + w * n1
+    S[K + (K_SX + 1) * L] = S[K + (K_SX + 1) * L] + w * n2
+    S[K + (K_SX + 2) * L] = S[K + (K_SX + 2) * L] + w * n3
+    S[K + K_SV * L] = S[K + K_SV * L] + 2.0 * a1
+    S[K + (K_SV + 1) * L] = S[K + (K_SV + 1) * L] + 2.0 * a2
+    S[K + (K_SV + 2) * L] = S[K + (K_SV + 2) * L] + 2.0 * a3
+
+
+@njit(cache=True, inline="always")
+def _stage_last(S, L, lane, h6):
+    # the fourth stage's q̈, then x += h/6 · (the velocities' sum), v += h/6 · (the
+    # accelerations' sum + this q̈)
+    X = ROW_X * L + lane
+    K = ROW_K * L + lane
+    g1, g2, g3 = _accel_lane(S, L, lane, S[K + K_Z * L], S[K + K_V * L],
+                             S[K + (K_V + 1) * L], S[K + (K_V + 2) * L])
+    S[X] = S[X] + h6 * S[K + K_SX * L]
+    S[X + L] = S[X + L] + h6 * S[K + (K_SX + 1) * L]
+    S[X + 2 * L] = S[X + 2 * L] + h6 * S[K + (K_SX + 2) * L]
+    S[X + 3 * L] = S[X + 3 * L] + h6 * (S[K + K_SV * L] + g1)
+    S[X + 4 * L] = S[X + 4 * L] + h6 * (S[K + (K_SV + 1) * L] + g2)
+    S[X + 5 * L] = S[X + 5 * L] + h6 * (S[K + (K_SV + 2) * L] + g3)
 
 
 @njit(cache=True, inline="always")
@@ -310,9 +366,19 @@ def rk4_lanes(S, L, h, n, coulomb, stops):
             for lane in range(L):
                 _rk4_lane_coulomb(S, L, lane, h)
         else:
-            # no calls, no branches: the loop LLVM vectorises across lanes
+            # no calls, no branches: loops LLVM vectorises across lanes, one per stage. One
+            # loop for the whole step was as long as the core's reorder window, so its four
+            # dependent stages (each with a division) ran mostly one after another; a loop a
+            # stage lets the core overlap lanes. Each lane does rk4_step's operations in its
+            # order (a value stored and loaded back is unchanged), so the same bits.
             for lane in range(L):
-                _rk4_lane(S, L, lane, h)
+                _stage_first(S, L, lane, 0.5 * h)
+            for lane in range(L):
+                _stage_mid(S, L, lane, 0.5 * h, 2.0)
+            for lane in range(L):
+                _stage_mid(S, L, lane, h, 1.0)
+            for lane in range(L):
+                _stage_last(S, L, lane, h / 6.0)
 
 
 @njit(cache=True, inline="always")
@@ -340,10 +406,12 @@ def accumulate_metrics(S, L, qd_k, k, w0, dt):
             u = S[_at(L, ROW_T + j, lane)]
             S[_at(L, b + ACC_SE, lane)] += e * e
             S[_at(L, b + ACC_ST2, lane)] += u * u
-            mx = S[_at(L, b + ACC_MX, lane)]
-            S[_at(L, b + ACC_MX, lane)] = a if a > mx else mx
-            pk = S[_at(L, b + ACC_PK, lane)]
-            S[_at(L, b + ACC_PK, lane)] = abs(u) if abs(u) > pk else pk
+            # max(m, x) is x > m ? x : m. Stored as it is, LLVM turns "store a select of the
+            # loaded value" into a masked store (vmaskmovpd), which costs more than the rest of
+            # the pass on AMD Zen 3; + 0.0 is not that pattern and changes no value here
+            # (m, x ≥ +0, never −0)
+            S[_at(L, b + ACC_MX, lane)] = max(S[_at(L, b + ACC_MX, lane)], a) + 0.0
+            S[_at(L, b + ACC_PK, lane)] = max(S[_at(L, b + ACC_PK, lane)], abs(u)) + 0.0
             S[_at(L, b + ACC_IA, lane)] += a
             S[_at(L, b + ACC_ITA, lane)] += tk * a
             S[_at(L, b + ACC_TV, lane)] += abs(u - S[_at(L, b + ACC_U, lane)])
