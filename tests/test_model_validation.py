@@ -3,6 +3,7 @@ variants (payload, perturbed) are reproducible and stay within their stated boun
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 
@@ -75,6 +76,11 @@ def test_paper_arm_checks_its_input(method: str, arg: str) -> None:
     ("coulomb", (1.0, 2.0), "coulomb: expected shape (3,), got shape (2,)"),
     ("tau_max", (0.0, 1.0, 1.0), "tau_max: joint 1 must be > 0.0, got 0.0"),
     ("q_min", (0.0, 0.8, 0.3), "q_min/q_max: joint 2 needs q_min < q_max, got 0.8 >= 0.7"),
+    # a check across two fields, broken by changing the other one (replace validates only the
+    # fields it changes, and the checks that involve them)
+    ("l3", 0.4, "c3: must be <= l3 = 0.4"),
+    ("q_max", (1.0, 0.04, 0.9), "q_min/q_max: joint 2 needs q_min < q_max, got 0.05 >= 0.04"),
+    ("stop_damping", (0.0, -1.0, 0.0), "stop_damping: joint 2 must be >= 0.0, got -1.0"),
 ])
 def test_bad_parameters(field: str, value: object, message: str) -> None:
     with pytest.raises(ValueError, match="^" + re.escape(message)):
@@ -106,6 +112,28 @@ def test_from_dict_rejects_non_mappings() -> None:
         ArmParameters.from_dict([("m1", 1.0)])  # type: ignore[arg-type]
     with pytest.raises(ValueError, match=r"^data: keys must be field names \(str\), got 1"):
         ArmParameters.from_dict({1: 2.0})  # type: ignore[dict-item]
+
+
+@pytest.mark.parametrize(("field", "value"), [
+    ("m1", np.float64(30.0)), ("m2", 7), ("m3", 20.5), ("l1", 0.06), ("l2", 0.8), ("l3", 0.95),
+    ("I3", 1.5), ("c3", 0.5), ("g", 9.81), ("payload", 1.25), ("viscous", [1.0, 2.0, 3.0]),
+    ("coulomb", np.array([0.5, 0.0, 1.0])), ("v_coulomb", 0.02),
+    ("q_min", (-3.0, 0.1, 0.35)), ("q_max", [3.0, 0.6, 0.85]), ("tau_max", (50, 500, 150)),
+    ("stop_stiffness", (1e4, 1e5, 1e5)), ("stop_damping", (10.0, 100.0, 100.0)),
+])
+def test_replace_equals_a_new_set_of_parameters(field: str, value: object) -> None:
+    # replace validates only the changed field: the same values, types and packed vector as
+    # building the whole set anew
+    base = ArmParameters(payload=0.5, viscous=(0.1, 0.2, 0.3))
+    kwargs = {f.name: getattr(base, f.name) for f in dataclasses.fields(base) if f.init}
+    fresh = ArmParameters(**{**kwargs, field: value})
+    got = base.replace(**{field: value})
+    assert got == fresh
+    for f in dataclasses.fields(base):
+        assert type(getattr(got, f.name)) is type(getattr(fresh, f.name)), f.name
+    assert np.array_equal(got.pack(), fresh.pack()) and not got.pack().flags.writeable
+    assert base.pack() is not got.pack() and base == ArmParameters(payload=0.5,
+                                                                   viscous=(0.1, 0.2, 0.3))
 
 
 def test_from_dict_and_replace_build_the_same_parameters() -> None:

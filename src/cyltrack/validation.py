@@ -116,6 +116,8 @@ def _type_name(value: Any) -> str:
 
 def is_real(value: Any) -> bool:
     """A real number: int, float or a numpy integer/floating scalar, never a bool or a str."""
+    if type(value) is float or type(value) is int:  # the common cases, without the ABC checks
+        return True
     if isinstance(value, bool | np.bool_):
         return False
     return isinstance(value, numbers.Real | np.integer | np.floating)

@@ -40,7 +40,6 @@ is written nowhere else.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
@@ -82,29 +81,43 @@ class ArmParameters:
     _packed: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        self._validate(None)
+
+    def _validate(self, changed: frozenset[str] | None) -> None:
+        # every field (changed None), or only those changed from a valid set (:meth:`replace`:
+        # a Monte Carlo sweep derives one plant per rollout); then the packed vector
+        def check(*names: str) -> bool:
+            return changed is None or not changed.isdisjoint(names)
+
         for name in ("m1", "m2", "m3", "l1", "l2", "l3", "I3", "g", "v_coulomb"):
-            object.__setattr__(self, name, v.positive(name, getattr(self, name)))
+            if check(name):
+                object.__setattr__(self, name, v.positive(name, getattr(self, name)))
         for name in ("c3", "payload"):
-            object.__setattr__(self, name, v.nonnegative(name, getattr(self, name)))
-        if self.c3 > self.l3:
+            if check(name):
+                object.__setattr__(self, name, v.nonnegative(name, getattr(self, name)))
+        if check("c3", "l3") and self.c3 > self.l3:
             raise ValueError(f"c3: must be <= l3 = {self.l3} (the centre of mass lies on the arm)"
                              f", got {self.c3}")
-        object.__setattr__(self, "viscous", v.triple("viscous", self.viscous, lower=0.0))
-        object.__setattr__(self, "coulomb", v.triple("coulomb", self.coulomb, lower=0.0))
+        for name in ("viscous", "coulomb"):
+            if check(name):
+                object.__setattr__(self, name, v.triple(name, getattr(self, name), lower=0.0))
         # the end stops are the engine's input, not the packed model's: a law's nominal model
         # (and its cost) is the same with or without them
         for name in ("stop_stiffness", "stop_damping"):
-            object.__setattr__(self, name, v.triple(name, getattr(self, name), lower=0.0))
-        object.__setattr__(self, "tau_max", v.triple("tau_max", self.tau_max, lower=0.0,
-                                                     strict=True))
-        lo = v.triple("q_min", self.q_min)
-        hi = v.triple("q_max", self.q_max)
-        for i in range(3):
-            if lo[i] >= hi[i]:
-                raise ValueError(f"q_min/q_max: joint {i + 1} needs q_min < q_max, "
-                                 f"got {lo[i]} >= {hi[i]}")
-        object.__setattr__(self, "q_min", lo)
-        object.__setattr__(self, "q_max", hi)
+            if check(name):
+                object.__setattr__(self, name, v.triple(name, getattr(self, name), lower=0.0))
+        if check("tau_max"):
+            object.__setattr__(self, "tau_max", v.triple("tau_max", self.tau_max, lower=0.0,
+                                                         strict=True))
+        if check("q_min", "q_max"):
+            lo = v.triple("q_min", self.q_min)
+            hi = v.triple("q_max", self.q_max)
+            for i in range(3):
+                if lo[i] >= hi[i]:
+                    raise ValueError(f"q_min/q_max: joint {i + 1} needs q_min < q_max, "
+                                     f"got {lo[i]} >= {hi[i]}")
+            object.__setattr__(self, "q_min", lo)
+            object.__setattr__(self, "q_max", hi)
         p = np.zeros(P_SIZE)
         p[P_M1], p[P_M2], p[P_M3] = self.m1, self.m2, self.m3
         p[P_J0], p[P_C3], p[P_G], p[P_MP] = self.J0, self.c3, self.g, self.payload
@@ -144,7 +157,14 @@ class ArmParameters:
         unknown = sorted(set(changes) - known)
         if unknown:
             raise ValueError(f"ArmParameters: unknown field(s) {unknown}; known: {sorted(known)}")
-        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+        # a copy with the changed fields set, and only those validated: the others are valid
+        # already (what dataclasses.replace gives, with the same errors, in a third of the time)
+        out = object.__new__(type(self))
+        out.__dict__.update(self.__dict__)
+        for name, value in changes.items():
+            object.__setattr__(out, name, value)
+        out._validate(frozenset(changes))
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, object]) -> ArmParameters:

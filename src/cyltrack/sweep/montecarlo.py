@@ -113,7 +113,7 @@ def draw(spec: VarySpec, base_plant: Any, seed: int, index: int, dt: float = 1e-
     u4 payload, u5–u7 viscous, u8–u10 Coulomb, u11 disturbance scale, u12 onset.
     """
     rng, sim_seed = rollout_seeds(seed, index)
-    u = rng.random(13)
+    u = rng.random(13).tolist()  # Python floats: the plant's validation is faster on them
     p = base_plant.params
     changes: dict[str, Any] = {}
     if spec.mass is not None:
