@@ -64,11 +64,13 @@ from cyltrack.model.params import P_COUL, P_SIZE
 #: rollouts a batch advances together. LLVM vectorises the engine's loops over lanes (the plant
 #: integration, the checks, the metrics) and a law's loop over its lanes 4 (AVX2) or 8 (AVX-512)
 #: wide, interleaved; more lanes share each period's fixed costs (the law call, the reference
-#: sample, loop set-up) until the bank (~30 KB at 64) and the laws' state leave the caches. On the
-#: AMD EPYC (Zen 3, AVX2, 32 KiB L1d), one group on one core, ns per lane and period (``python
-#: benchmarks/bench_lanes.py``, two runs): SMC 30.6-31.3 at 32 lanes, 25.2-26.3 at 64, 23.4-24.4
-#: at 128; ASMC-NN 224-246, 242-246, 263-267 (its state was 5.8 KB a lane then; 1.7 KB since
-#: the centres are stored once for the group, in the law's gains: rbf.nn_constants).
+#: sample, loop set-up: ~340 ns a period with SMC, fitting a + b·L to ``bench_lanes.py --lanes
+#: 16,64``) until the bank (~54 KB at 64) and the laws' state leave the caches. On the AMD EPYC
+#: (Zen 3, AVX2, 32 KiB L1d), one group on one core, ns per lane and period (``python
+#: benchmarks/bench_lanes.py --lanes 32,64,128``, two runs): SMC 33.4-34.1 at 32 lanes,
+#: 26.6-26.8 at 64, 24.4-24.8 at 128; ASMC-NN 205-213, 194-202, 196-208. 128 would be 8 %
+#: faster for SMC only, and a batch's default chunk of 512 rollouts would then be four groups,
+#: not eight, for two threads to share.
 LANES = 64
 
 
