@@ -7,7 +7,9 @@ scenario's 1 kHz), ±20 % on masses and I3, per controller (ASMC-NN, SMC) on the
 ``LocalCluster`` of one worker process (one thread submitting chunks, numba using every core in
 the worker) and the ratio of the two wall times (best of ``--repeat``). Each timing is preceded
 by a 2-rollout warm-up on the same executor, so compilation and worker start-up are not
-counted; the results of the two executors are checked to be identical.
+counted; the results of the two executors are checked to be identical. Also printed: the
+sweep's per-rollout Python alone (``montecarlo.draw``: the rollout's seeds, its plant drawn and
+validated), µs a rollout, this thread's CPU time, best of ``--repeat``.
 """
 
 from __future__ import annotations
@@ -18,7 +20,10 @@ from collections.abc import Callable
 
 import pandas as pd
 
+from cyltrack.scenarios import resolve
 from cyltrack.sweep import run
+from cyltrack.sweep.montecarlo import draw
+from cyltrack.sweep.spec import parse
 
 
 def best_of(repeat: int, fn: Callable[[], pd.DataFrame]) -> tuple[float, pd.DataFrame]:
@@ -56,6 +61,15 @@ def main() -> None:
         local[name] = (dt, df)
         print(f"local  {name:8s} {dt:8.2f} s  {a.n / dt:9.1f} rollouts/s  "
               f"diverged {int(df.diverged.sum() // 3)}")
+    spec, plant = parse(a.vary), resolve(a.scenario).plant
+    per = float("inf")
+    for _ in range(max(1, a.repeat)):
+        t0 = time.thread_time()
+        for i in range(a.n):
+            draw(spec, plant, 0, i)
+        per = min(per, (time.thread_time() - t0) / a.n)
+    print(f"draws  {per * 1e6:.1f} us a rollout (seeds, plant drawn and validated), "
+          f"{a.n * per:.2f} s of the sweep's time")
     if a.no_dask:
         return
     import os
