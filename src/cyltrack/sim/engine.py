@@ -719,22 +719,23 @@ def _run(L, law, P, first, count, p_model, gains, state, dt, substeps, ref, D, D
                         live[lane] = 0.0
                         nalive -= 1
             # 3. delay line, saturation, disturbance; a stopped lane gets zero input
-            slot = k % (delay + 1)
-            old = (k + 1) % (delay + 1)
+            # without a delay the command is applied as it is: no store into the delay line and
+            # load back
+            if delay > 0:
+                buf[k % (delay + 1)] = cmd
+            held = buf[(k + 1) % (delay + 1)] if delay > 0 else cmd
             for j in range(3):
                 rl = ROW_LIM + LIM_TAU + j
-                for lane in range(L):
-                    buf[slot, j, lane] = cmd[j, lane]
                 if shared_d:  # one profile: no gather, so the lane loop vectorises
                     dk = D[0, k, j]
                     for lane in range(L):
-                        a = _clip(buf[old, j, lane], S[_at(L, rl, lane)])
+                        a = _clip(held[j, lane], S[_at(L, rl, lane)])
                         S[_at(L, ROW_T + j, lane)] = a
                         S[_at(L, ROW_U + j, lane)] = (a + dk * dsc[j, lane] if live[lane] != 0.0
                                                       else 0.0)
                 else:
                     for lane in range(L):
-                        a = _clip(buf[old, j, lane], S[_at(L, rl, lane)])
+                        a = _clip(held[j, lane], S[_at(L, rl, lane)])
                         d = D[src[lane], k, j] * dsc[j, lane]
                         S[_at(L, ROW_T + j, lane)] = a
                         S[_at(L, ROW_U + j, lane)] = a + d if live[lane] != 0.0 else 0.0
