@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 from numba import njit, types
 from numba.core.compiler_lock import global_compiler_lock
+from numba.core.cpu import CPUTargetOptions
 from numba.core.dispatcher import Dispatcher
 from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
@@ -62,6 +63,14 @@ LAW_SIGNATURE = types.void(
     _LANES, _LANES,                        # tau_out, diag
 )
 LAW_TYPE = types.FunctionType(LAW_SIGNATURE)
+
+
+#: njit options for a helper a law calls per lane (not inlined) that allocates nothing and keeps
+#: no array past the call: compiled without numba's reference counting (its ``_nrt`` option,
+#: where this numba has it). Otherwise every call increments and decrements each array argument's
+#: count, atomic operations; on an array a batch's threads share (a law's gains, and a slice of
+#: them such as FSMC's rule base) the counter's cache line moves between the cores at each one.
+NO_REFCOUNT: dict[str, Any] = {"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {}
 
 
 def compile_law(fn: Callable[..., None]) -> Any:

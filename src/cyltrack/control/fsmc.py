@@ -79,7 +79,7 @@ import numpy as np
 from numba import njit
 
 from cyltrack.control import sampled
-from cyltrack.control.abi import compile_law, constants_at, require_constants
+from cyltrack.control.abi import NO_REFCOUNT, compile_law, constants_at, require_constants
 from cyltrack.control.base import Controller, Gains, Triple
 from cyltrack.control.fuzzy import FZ_N, FuzzyRuleBase, fuzzy_switch, rule_base_size
 from cyltrack.control.sliding import DISCRETISATIONS, HOLDS, hold_lane, sliding_terms
@@ -121,7 +121,7 @@ def _residual(x, s, a, b, inv_s, inv_d, rules):
     return a * x + b * fuzzy_switch(x * inv_s, (x - s) * inv_d, rules) - s
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def implicit_fuzzy_step(s, a, b, inv_s, inv_d, rules):
     """(s_{k+1}, u_f) of the implicit fuzzy step: the root x of
     F(x) = a x + b u_f(x/φ_s, (x − s_k)/(h φ_ṡ)) − s_k, with a = 1 + h K_D/M̂, b = h K/M̂,

@@ -94,6 +94,7 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from cyltrack import validation
+from cyltrack.control.abi import NO_REFCOUNT
 from cyltrack.validation import FloatArray
 
 __all__ = [
@@ -301,7 +302,7 @@ def _ramp_moment(c: float) -> float:
     return c * c * (0.25 - c / 6.0)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _locate(x: float, rules: np.ndarray, off: int, n: int) -> tuple[int, float, float]:
     """Interval i with p_i ≤ x ≤ p_{i+1} and the memberships of sets i and i+1 at x."""
     i = 0
@@ -343,7 +344,9 @@ def _interval(lo: float, hi: float, a: float, b: float) -> tuple[float, float]:
     return w * area_t, w * (mid * area_t + w * moment_t)
 
 
-@njit(cache=True)
+# called per lane many times a period (inside FSMC's implicit step's root search) with the rule
+# base, a slice of the law's gains that a batch's threads share: abi.NO_REFCOUNT
+@njit(cache=True, **NO_REFCOUNT)
 def fuzzy_switch(s_n: float, sd_n: float, rules: np.ndarray) -> float:
     """The fuzzy switching term u(s_n, ṡ_n) ∈ [−1, 1] (Mamdani inference, exact centroid).
 

@@ -36,14 +36,14 @@ from __future__ import annotations
 import functools
 import math
 import struct
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from llvmlite import ir
 from numba import njit, types
-from numba.core.cpu import CPUTargetOptions
 from numba.extending import intrinsic, overload
 
+from cyltrack.control.abi import NO_REFCOUNT
 from cyltrack.validation import FloatArray
 
 N_IN = 9
@@ -412,15 +412,11 @@ _SPLIT_FEATURES = not AVX512
 #: relative.
 _FAST = {"contract", "reassoc"}
 
-#: compiled without numba's reference counting (its ``_nrt`` option, where this numba has it):
-#: a function called once a lane and period, which allocates nothing and keeps no array past the
-#: call, otherwise increments and decrements its two arrays' counts at every call, four atomic
-#: operations a lane and period. ``python benchmarks/bench_network.py`` on the AMD EPYC, the
-#: quietest of four alternated runs each: 133-140 ns a lane and period against 147-148.
-_NO_REFCOUNT: dict[str, Any] = {"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {}
-
-
-@njit(cache=True, fastmath=_FAST, **_NO_REFCOUNT)
+#: features_k is called once a lane and period with two arrays: without reference counting
+#: (abi.NO_REFCOUNT), four atomic operations fewer a lane and period. ``python
+#: benchmarks/bench_network.py`` on the AMD EPYC, the quietest of four alternated runs each:
+#: 133-140 ns a lane and period against 147-148.
+@njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def features_k(state, lane, n, cst, at, inv2b2, x):
     """φ(x) into the φ block of lane ``lane``'s network (row ``lane`` of ``state``, blocks of
     ``network_layout(n)``, ``n`` its stored, padded, centre count; so also below), for the
