@@ -414,7 +414,7 @@ _FAST = {"contract", "reassoc"}
 
 #: features_k is called once a lane and period with two arrays: without reference counting
 #: (abi.NO_REFCOUNT), four atomic operations fewer a lane and period. ``python
-#: benchmarks/bench_network.py`` on the AMD EPYC, the quietest of four alternated runs each:
+#: benchmarks/bench_network.py`` on the AMD EPYC, the quietest of six alternated runs each:
 #: 133-140 ns a lane and period against 147-148.
 @njit(cache=True, fastmath=_FAST, **NO_REFCOUNT)
 def features_k(state, lane, n, cst, at, inv2b2, x):
