@@ -187,9 +187,11 @@ def _rk4_step(p, x1, x2, x3, v1, v2, v3, u1, u2, u3, h, coulomb):
             v3 + h / 6.0 * (a3 + 2.0 * c3 + 2.0 * e3 + g3))
 
 
-#: the step inlined where it must be (the lane loop LLVM vectorises), and called elsewhere:
-#: numba types and lowers an inlined function again at every call site, and three inlined
-#: copies of the step (each with four of accel_s) were most of the engine's compile time
+#: the step inlined (the Gymnasium environment's step; the one-step reference that
+#: :func:`rk4_lanes`'s stages, which do its operations lane by lane, are tested against) and
+#: called (the engine's Coulomb path): numba types and lowers an inlined function again at
+#: every call site, and three inlined copies of the step (each with four of accel_s) were most
+#: of the engine's compile time
 rk4_step = njit(cache=True, inline="always")(_rk4_step)
 rk4_step_call = njit(cache=True)(_rk4_step)
 
