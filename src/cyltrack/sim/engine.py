@@ -19,8 +19,8 @@ One control period k (t_k = k·dt), for every live lane:
    lane's ``±tau_limit`` (``inf``: no saturation) and held over [t_k, t_k+1), plus the
    disturbance d[k] · scale;
 4. the plant M q̈ + C q̇ + G + F = τ + d (+ the end stops' force, when the plant has end stops:
-   :func:`end_stop_force`) is integrated by ``substeps`` classical RK4 steps (:func:`rk4_step`,
-   one pass over the lanes that LLVM vectorises across lanes).
+   :func:`end_stop_force`) is integrated by ``substeps`` classical RK4 steps (:func:`rk4_step`'s
+   stages, a pass over the lanes each that LLVM vectorises across lanes: :func:`rk4_lanes`).
 
 Every limit is per rollout (a row of ``limits``, layout ``LIM_*``): saturation, divergence
 bounds, joint limits and end stops, so a batch of plants with different limits runs each
@@ -164,27 +164,53 @@ def _plant(S, L, lane):
             S[b + 11 * L], S[b + 12 * L], S[b + 13 * L])
 
 
+@njit(cache=True, inline="always")
+def rk4_first(p, x3, v, u, hh, coulomb):
+    """RK4's first stage from (q3, q̇ = v) under the input u (3-tuples), hh = h/2: a = q̈, then
+    (the second stage's velocity b = v + hh a, its q3 + hh v3, the velocity sum v + 2b, the
+    acceleration sum a). One stage a function, so that :func:`rk4_step` (all four in one
+    body) and :func:`rk4_lanes` (a loop over the lanes a stage) are one source."""
+    a1, a2, a3 = accel_s(p, x3, v[0], v[1], v[2], u[0], u[1], u[2], coulomb)
+    b1, b2, b3 = v[0] + hh * a1, v[1] + hh * a2, v[2] + hh * a3
+    return ((b1, b2, b3), x3 + hh * v[2], (v[0] + 2.0 * b1, v[1] + 2.0 * b2, v[2] + 2.0 * b3),
+            (a1, a2, a3))
+
+
+@njit(cache=True, inline="always")
+def rk4_mid(p, x3, v, u, w, z, sx, sv, c, wt, coulomb):
+    """The second (c = h/2, wt = 2) or third (c = h, wt = 1) stage: a = q̈ at the stage's
+    velocity w and q3 = z, then (the next stage's velocity n = v + c a, its q3 + c w3, the sums
+    sx + wt n and sv + 2a)."""
+    a1, a2, a3 = accel_s(p, z, w[0], w[1], w[2], u[0], u[1], u[2], coulomb)
+    n1, n2, n3 = v[0] + c * a1, v[1] + c * a2, v[2] + c * a3
+    return ((n1, n2, n3), x3 + c * w[2], (sx[0] + wt * n1, sx[1] + wt * n2, sx[2] + wt * n3),
+            (sv[0] + 2.0 * a1, sv[1] + 2.0 * a2, sv[2] + 2.0 * a3))
+
+
+@njit(cache=True, inline="always")
+def rk4_last(p, x, v, u, w, z, sx, sv, h6, coulomb):
+    """The fourth stage's q̈ = g at (w, z), then the new (q, q̇) = (x + h6 sx, v + h6 (sv + g)),
+    h6 = h/6."""
+    g1, g2, g3 = accel_s(p, z, w[0], w[1], w[2], u[0], u[1], u[2], coulomb)
+    return ((x[0] + h6 * sx[0], x[1] + h6 * sx[1], x[2] + h6 * sx[2]),
+            (v[0] + h6 * (sv[0] + g1), v[1] + h6 * (sv[1] + g2), v[2] + h6 * (sv[2] + g3)))
+
+
 def _rk4_step(p, x1, x2, x3, v1, v2, v3, u1, u2, u3, h, coulomb):
     """One classical RK4 step of length h of the plant ``p`` (packed parameters, array or tuple)
     from (q, q̇) under the held input u; returns the new (q1, q2, q3, q̇1, q̇2, q̇3).
 
     θ1 and q2 never enter M, C or G: only q3 is carried through the stages. ``coulomb`` as in
-    :func:`cyltrack.model.dynamics.accel_s`.
+    :func:`cyltrack.model.dynamics.accel_s`. The stages are :func:`rk4_first`,
+    :func:`rk4_mid` (twice) and :func:`rk4_last`.
     """
     hh = 0.5 * h
-    a1, a2, a3 = accel_s(p, x3, v1, v2, v3, u1, u2, u3, coulomb)
-    b1, b2, b3 = v1 + hh * a1, v2 + hh * a2, v3 + hh * a3
-    c1, c2, c3 = accel_s(p, x3 + hh * v3, b1, b2, b3, u1, u2, u3, coulomb)
-    d1, d2, d3 = v1 + hh * c1, v2 + hh * c2, v3 + hh * c3
-    e1, e2, e3 = accel_s(p, x3 + hh * b3, d1, d2, d3, u1, u2, u3, coulomb)
-    f1, f2, f3 = v1 + h * e1, v2 + h * e2, v3 + h * e3
-    g1, g2, g3 = accel_s(p, x3 + h * d3, f1, f2, f3, u1, u2, u3, coulomb)
-    return (x1 + h / 6.0 * (v1 + 2.0 * b1 + 2.0 * d1 + f1),
-            x2 + h / 6.0 * (v2 + 2.0 * b2 + 2.0 * d2 + f2),
-            x3 + h / 6.0 * (v3 + 2.0 * b3 + 2.0 * d3 + f3),
-            v1 + h / 6.0 * (a1 + 2.0 * c1 + 2.0 * e1 + g1),
-            v2 + h / 6.0 * (a2 + 2.0 * c2 + 2.0 * e2 + g2),
-            v3 + h / 6.0 * (a3 + 2.0 * c3 + 2.0 * e3 + g3))
+    v, u = (v1, v2, v3), (u1, u2, u3)
+    w, z, sx, sv = rk4_first(p, x3, v, u, hh, coulomb)
+    w, z, sx, sv = rk4_mid(p, x3, v, u, w, z, sx, sv, hh, 2.0, coulomb)
+    w, z, sx, sv = rk4_mid(p, x3, v, u, w, z, sx, sv, h, 1.0, coulomb)
+    x, v = rk4_last(p, (x1, x2, x3), v, u, w, z, sx, sv, h / 6.0, coulomb)
+    return x[0], x[1], x[2], v[0], v[1], v[2]
 
 
 #: the step inlined (the Gymnasium environment's step; the one-step reference that
@@ -277,65 +303,58 @@ def has_end_stops(S, L):
 
 
 @njit(cache=True, inline="always")
-def _accel_lane(S, L, lane, z, w1, w2, w3):
-    # q̈ of the lane's plant at q3 = z, velocity w, under its held input (no Coulomb friction)
-    U = ROW_U * L + lane
-    return accel_s(_plant(S, L, lane), z, w1, w2, w3, S[U], S[U + L], S[U + 2 * L], False)
+def _row3(S, L, lane, row):
+    # the lane's values in rows row … row + 2 of the bank
+    b = row * L + lane
+    return S[b], S[b + L], S[b + 2 * L]
+
+
+@njit(cache=True, inline="always")
+def _stage_in(S, L, lane):
+    # what every stage reads: the plant, q3, q̇ and the held input
+    return (_plant(S, L, lane), S[_at(L, ROW_X + 2, lane)], _row3(S, L, lane, ROW_X + 3),
+            _row3(S, L, lane, ROW_U))
+
+
+@njit(cache=True, inline="always")
+def _stage_load(S, L, lane):
+    # the stage's velocity and q3, and the running sums, kept in the bank between stages
+    return (_row3(S, L, lane, ROW_K + K_V), S[_at(L, ROW_K + K_Z, lane)],
+            _row3(S, L, lane, ROW_K + K_SX), _row3(S, L, lane, ROW_K + K_SV))
+
+
+@njit(cache=True, inline="always")
+def _stage_store(S, L, lane, w, z, sx, sv):
+    b = ROW_K * L + lane
+    S[b + K_V * L], S[b + (K_V + 1) * L], S[b + (K_V + 2) * L] = w
+    S[b + K_Z * L] = z
+    S[b + K_SX * L], S[b + (K_SX + 1) * L], S[b + (K_SX + 2) * L] = sx
+    S[b + K_SV * L], S[b + (K_SV + 1) * L], S[b + (K_SV + 2) * L] = sv
 
 
 @njit(cache=True, inline="always")
 def _stage_first(S, L, lane, hh):
-    # RK4's first stage: a = q̈(x, v), the second stage's velocity b = v + hh a and q3 + hh v3;
-    # the sums start as v + 2b and a
-    X = ROW_X * L + lane
-    K = ROW_K * L + lane
-    v1, v2, v3 = S[X + 3 * L], S[X + 4 * L], S[X + 5 * L]
-    a1, a2, a3 = _accel_lane(S, L, lane, S[X + 2 * L], v1, v2, v3)
-    b1, b2, b3 = v1 + hh * a1, v2 + hh * a2, v3 + hh * a3
-    S[K + K_V * L], S[K + (K_V + 1) * L], S[K + (K_V + 2) * L] = b1, b2, b3
-    S[K + K_Z * L] = S[X + 2 * L] + hh * v3
-    S[K + K_SX * L] = v1 + 2.0 * b1
-    S[K + (K_SX + 1) * L] = v2 + 2.0 * b2
-    S[K + (K_SX + 2) * L] = v3 + 2.0 * b3
-    S[K + K_SV * L], S[K + (K_SV + 1) * L], S[K + (K_SV + 2) * L] = a1, a2, a3
+    p, x3, v, u = _stage_in(S, L, lane)
+    w, z, sx, sv = rk4_first(p, x3, v, u, hh, False)
+    _stage_store(S, L, lane, w, z, sx, sv)
 
 
 @njit(cache=True, inline="always")
-def _stage_mid(S, L, lane, c, w):
-    # the second (c = h/2, w = 2) or third (c = h, w = 1) stage: the acceleration at the
-    # stored velocity and q3; the next stage's velocity v + c·q̈ and q3 + c·(this velocity's
-    # third); the sums += w·(next velocity) and 2·q̈
-    X = ROW_X * L + lane
-    K = ROW_K * L + lane
-    w1, w2, w3 = S[K + K_V * L], S[K + (K_V + 1) * L], S[K + (K_V + 2) * L]
-    a1, a2, a3 = _accel_lane(S, L, lane, S[K + K_Z * L], w1, w2, w3)
-    n1 = S[X + 3 * L] + c * a1
-    n2 = S[X + 4 * L] + c * a2
-    n3 = S[X + 5 * L] + c * a3
-    S[K + K_V * L], S[K + (K_V + 1) * L], S[K + (K_V + 2) * L] = n1, n2, n3
-    S[K + K_Z * L] = S[X + 2 * L] + c * w3
-    S[K + K_SX * L] = S[K + K_SX * L] + w * n1
-    S[K + (K_SX + 1) * L] = S[K + (K_SX + 1) * L] + w * n2
-    S[K + (K_SX + 2) * L] = S[K + (K_SX + 2) * L] + w * n3
-    S[K + K_SV * L] = S[K + K_SV * L] + 2.0 * a1
-    S[K + (K_SV + 1) * L] = S[K + (K_SV + 1) * L] + 2.0 * a2
-    S[K + (K_SV + 2) * L] = S[K + (K_SV + 2) * L] + 2.0 * a3
+def _stage_mid(S, L, lane, c, wt):
+    p, x3, v, u = _stage_in(S, L, lane)
+    w, z, sx, sv = _stage_load(S, L, lane)
+    w, z, sx, sv = rk4_mid(p, x3, v, u, w, z, sx, sv, c, wt, False)
+    _stage_store(S, L, lane, w, z, sx, sv)
 
 
 @njit(cache=True, inline="always")
 def _stage_last(S, L, lane, h6):
-    # the fourth stage's q̈, then x += h/6 · (the velocities' sum), v += h/6 · (the
-    # accelerations' sum + this q̈)
+    p, x3, v, u = _stage_in(S, L, lane)
+    w, z, sx, sv = _stage_load(S, L, lane)
+    x, v = rk4_last(p, _row3(S, L, lane, ROW_X), v, u, w, z, sx, sv, h6, False)
     X = ROW_X * L + lane
-    K = ROW_K * L + lane
-    g1, g2, g3 = _accel_lane(S, L, lane, S[K + K_Z * L], S[K + K_V * L],
-                             S[K + (K_V + 1) * L], S[K + (K_V + 2) * L])
-    S[X] = S[X] + h6 * S[K + K_SX * L]
-    S[X + L] = S[X + L] + h6 * S[K + (K_SX + 1) * L]
-    S[X + 2 * L] = S[X + 2 * L] + h6 * S[K + (K_SX + 2) * L]
-    S[X + 3 * L] = S[X + 3 * L] + h6 * (S[K + K_SV * L] + g1)
-    S[X + 4 * L] = S[X + 4 * L] + h6 * (S[K + (K_SV + 1) * L] + g2)
-    S[X + 5 * L] = S[X + 5 * L] + h6 * (S[K + (K_SV + 2) * L] + g3)
+    S[X], S[X + L], S[X + 2 * L] = x
+    S[X + 3 * L], S[X + 4 * L], S[X + 5 * L] = v
 
 
 @njit(cache=True, inline="always")
@@ -373,8 +392,8 @@ def rk4_lanes(S, L, h, n, coulomb, stops):
             # no calls, no branches: loops LLVM vectorises across lanes, one per stage. One
             # loop for the whole step was as long as the core's reorder window, so its four
             # dependent stages (each with a division) ran mostly one after another; a loop a
-            # stage lets the core overlap lanes. Each lane does rk4_step's operations in its
-            # order (a value stored and loaded back is unchanged), so the same bits.
+            # stage lets the core overlap lanes. The stages are rk4_step's own (rk4_first,
+            # rk4_mid, rk4_last), and a value stored and loaded back is unchanged: the same bits.
             for lane in range(L):
                 _stage_first(S, L, lane, 0.5 * h)
             for lane in range(L):
